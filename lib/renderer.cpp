@@ -1,0 +1,683 @@
+#include "renderer.h"
+
+#include <algorithm>
+#include <atomic>
+#include <bit>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <mutex>
+#include <thread>
+
+#include <time.h>
+
+#include "field.h"
+#include "raster.h"
+#include "traversal.h"
+
+namespace ve {
+
+namespace {
+
+constexpr float kOpaqueAlpha = 0.999f;
+
+// The trimmed box and surface-cell mask of one (macro-cell, surface) pair, computed on first use and kept for the
+// scene's lifetime: threshold changes reset them, camera moves do not.
+struct CellEntry {
+  uint8_t lo[3], hi[3];  // local cell box [lo, hi) within the macro-cell; lo >= hi on any axis: no surface
+  bool empty() const { return lo[0] >= hi[0]; }
+};
+
+struct SurfaceRuntime {
+  const ObjectTree* tree = nullptr;  // null: the organ field
+  ObjectFieldView view;
+  float threshold = 0;
+  float color[3] = {1, 1, 1};
+  float opacity = 1;
+  uint16_t object_id = 0;
+  // Lazily filled cache, indexed by the organ leaf (linear level-0 index) or the object tree's node index.
+  std::size_t slots = 0;
+  std::unique_ptr<std::atomic<uint8_t>[]> state;  // 0 unknown, 1 being written, 2 ready
+  std::unique_ptr<CellEntry[]> entries;
+  std::unique_ptr<uint64_t[]> bits;
+  const ObjectFieldView* field() const { return tree ? &view : nullptr; }
+};
+
+struct PixelState {
+  float rgb[3];
+  float alpha;
+  uint16_t done;  // surfaces already composited at this pixel
+  uint8_t terminated;
+};
+
+struct Scratch {
+  std::vector<RowSpans> rows;
+  std::vector<uint64_t> bits;  // for entries computed without being stored
+  int64_t local_rays = 0, macro_cells = 0;
+};
+
+struct FrameContext {
+  PixelCamera cam;
+  Projection proj;
+  double eye_index[3];
+  double w2i[9];  // world direction -> index direction
+  int width = 0, height = 0;
+};
+
+}  // namespace
+
+struct Renderer::Impl {
+  const Volume& scan;
+  const Volume* labels;
+  const Octree& octree;
+  RenderOptions options;
+  Scene scene;
+  std::vector<SurfaceRuntime> surfaces;
+  int words_per_cell = 1;
+  std::vector<PixelState> pixels;
+  std::vector<Scratch> scratch;
+  std::vector<std::atomic<int32_t>> tile_open;  // pixels of a tile not yet terminated
+  FrameContext frame;
+  std::mutex cache_mutex;
+
+  Impl(const Volume& s, const Volume* l, const Octree& o, const RenderOptions& opt)
+      : scan(s), labels(l), octree(o), options(opt) {}
+
+  void setup_scene(const Scene& sc, const std::string& path);
+  FrameStats render(const CameraFrame& camera, FrameImages& out);
+  template <class T, class L>
+  void render_tiles(FrameImages& out);
+};
+
+void Renderer::Impl::setup_scene(const Scene& sc, const std::string& path) {
+  scene = sc;
+  surfaces.clear();
+  surfaces.resize(sc.surfaces.size());
+  const int n = octree.macro_cell();
+  words_per_cell = (n * n * n + 63) / 64;
+  for (std::size_t i = 0; i < sc.surfaces.size(); ++i) {
+    const Surface& s = sc.surfaces[i];
+    SurfaceRuntime& r = surfaces[i];
+    r.threshold = static_cast<float>(s.threshold);
+    if (s.object != 0) {
+      r.tree = octree.object(s.object);
+      if (!r.tree)
+        throw InputError(path, "surface \"" + s.name + "\": object " + std::to_string(s.object) +
+                                   " is not in the octree (build it with --labels holding that label)");
+      if (r.tree->field.kind != FieldKind::Volume && !labels)
+        throw InputError(path, "surface \"" + s.name + "\" needs --labels");
+      r.view = make_field_view(r.tree->field);
+      // Below the floor the object's field would show voxels outside the object (see object_field.h).
+      r.threshold = std::max(r.threshold, static_cast<float>(r.tree->field.floor));
+      r.slots = r.tree->nodes.size();
+    } else {
+      r.slots = static_cast<std::size_t>(octree.levels()[0].count());
+    }
+    for (int c = 0; c < 3; ++c) r.color[c] = s.color[static_cast<std::size_t>(c)];
+    r.opacity = s.opacity;
+    r.object_id = static_cast<uint16_t>(s.object);
+    r.state.reset(new std::atomic<uint8_t>[r.slots]());
+    r.entries.reset(new CellEntry[r.slots]);
+    r.bits.reset(new uint64_t[r.slots * static_cast<std::size_t>(words_per_cell)]);
+  }
+}
+
+namespace {
+
+template <class T, class L>
+struct Engine {
+  Renderer::Impl& R;
+  const FrameContext& F;
+  FrameImages& out;
+  FieldSampler<T, L> sampler;
+  const T* organ_ranges;
+  int n;  // macro-cell size
+  Int3 cells;
+
+  Engine(Renderer::Impl& r, FrameImages& o)
+      : R(r), F(r.frame), out(o), organ_ranges(r.octree.organ_ranges<T>()), n(r.octree.macro_cell()),
+        cells(r.octree.cells()) {
+    sampler = FieldSampler<T, L>(r.scan.data<T>(), r.labels ? r.labels->data<L>() : nullptr, r.scan.grid().size);
+  }
+
+  // ---- surface cells of a macro-cell (cached) ----
+  // The cached entry, or one computed into `tmp` (words_per_cell words) when another thread is storing it.
+  const CellEntry* entry(SurfaceRuntime& s, std::size_t slot, const Int3& m, uint64_t* tmp, const uint64_t*& bits,
+                         CellEntry& local) {
+    const std::size_t words = static_cast<std::size_t>(R.words_per_cell);
+    if (s.state[slot].load(std::memory_order_acquire) == 2) {
+      bits = &s.bits[slot * words];
+      return &s.entries[slot];
+    }
+    std::fill(tmp, tmp + words, uint64_t{0});
+    compute_entry(s, m, local, tmp);
+    uint8_t expected = 0;
+    if (s.state[slot].compare_exchange_strong(expected, 1, std::memory_order_acq_rel)) {
+      s.entries[slot] = local;
+      std::memcpy(&s.bits[slot * words], tmp, words * sizeof(uint64_t));
+      s.state[slot].store(2, std::memory_order_release);
+    }
+    bits = tmp;
+    return &local;
+  }
+
+  void compute_entry(const SurfaceRuntime& s, const Int3& m, CellEntry& e, uint64_t* bits) const {
+    uint8_t lo[3] = {255, 255, 255}, hi[3] = {0, 0, 0};
+    const int64_t i0 = int64_t(m[0]) * n, j0 = int64_t(m[1]) * n, k0 = int64_t(m[2]) * n;
+    const int nx = std::min<int64_t>(n, cells[0] - i0), ny = std::min<int64_t>(n, cells[1] - j0),
+              nz = std::min<int64_t>(n, cells[2] - k0);
+    for (int z = 0; z < nz; ++z)
+      for (int y = 0; y < ny; ++y)
+        for (int x = 0; x < nx; ++x) {
+          float c[8];
+          sampler.corners(s.field(), i0 + x, j0 + y, k0 + z, c);
+          if (!is_surface_cell(c, s.threshold)) continue;
+          const int bit = x + n * (y + n * z);
+          bits[bit >> 6] |= uint64_t{1} << (bit & 63);
+          const uint8_t p[3] = {uint8_t(x), uint8_t(y), uint8_t(z)};
+          for (int a = 0; a < 3; ++a) {
+            lo[a] = std::min(lo[a], p[a]);
+            hi[a] = std::max<uint8_t>(hi[a], uint8_t(p[a] + 1));
+          }
+        }
+    for (int a = 0; a < 3; ++a) {
+      e.lo[a] = lo[a];
+      e.hi[a] = hi[a];
+    }
+    if (lo[0] == 255) e.lo[0] = 1, e.hi[0] = 0;
+  }
+
+  // ---- shading ----
+  void shade(const SurfaceRuntime& s, const int32_t c[3], float fx, float fy, float fz, const Vec3& dir_world,
+             float rgb[3]) const {
+    float g[3] = {0, 0, 0};
+    float gc[8][3];
+    sampler.corner_gradients(s.field(), c[0], c[1], c[2], gc);
+    for (int k = 0; k < 8; ++k) {
+      const float w = ((k & 1) ? fx : 1 - fx) * ((k & 2) ? fy : 1 - fy) * ((k & 4) ? fz : 1 - fz);
+      g[0] += w * gc[k][0];
+      g[1] += w * gc[k][1];
+      g[2] += w * gc[k][2];
+    }
+    // World gradient: the index gradient through the transpose of the world-to-index matrix.
+    const double* m = F.w2i;
+    double nw[3];
+    for (int b = 0; b < 3; ++b) nw[b] = m[b] * g[0] + m[3 + b] * g[1] + m[6 + b] * g[2];
+    const double len = std::sqrt(nw[0] * nw[0] + nw[1] * nw[1] + nw[2] * nw[2]);
+    double ndl = 1.0;
+    if (len > 0) ndl = std::abs((nw[0] * dir_world[0] + nw[1] * dir_world[1] + nw[2] * dir_world[2]) / len);
+    const Light& l = R.scene.light;
+    const float diffuse = l.ambient + l.diffuse * static_cast<float>(ndl);
+    const float spec = l.specular * std::pow(static_cast<float>(ndl), l.shininess);
+    for (int a = 0; a < 3; ++a) rgb[a] = std::min(1.0f, s.color[a] * diffuse + spec);
+  }
+
+  // ---- compositing one hit; true when the pixel is finished ----
+  bool composite(int px, SurfaceRuntime& s, int sidx, float t, const int32_t c[3], const Ray<float>& ray,
+                 const Vec3& dir_world) {
+    PixelState& p = R.pixels[static_cast<std::size_t>(px)];
+    const float fx = ray.e[0] + t * ray.d[0] - c[0], fy = ray.e[1] + t * ray.d[1] - c[1],
+                fz = ray.e[2] + t * ray.d[2] - c[2];
+    float rgb[3];
+    shade(s, c, std::clamp(fx, 0.f, 1.f), std::clamp(fy, 0.f, 1.f), std::clamp(fz, 0.f, 1.f), dir_world, rgb);
+    const float a = s.opacity * (1 - p.alpha);
+    for (int k = 0; k < 3; ++k) p.rgb[k] += a * rgb[k];
+    p.alpha += a;
+    p.done = static_cast<uint16_t>(p.done | (1u << sidx));
+    const std::size_t pi = static_cast<std::size_t>(px);
+    if (out.ids[pi] == FrameImages::kNoObject) out.ids[pi] = s.object_id;
+    const bool opaque = s.opacity >= 1.0f;
+    if (!std::isfinite(out.depth[pi]) && (opaque || R.options.depth_any)) out.depth[pi] = t;
+    if (opaque || p.alpha >= kOpaqueAlpha) {
+      p.terminated = 1;
+      return true;
+    }
+    return false;
+  }
+
+  Ray<float> pixel_ray(int x, int y, Vec3& dir_world) const {
+    dir_world = F.cam.direction(x, y);
+    double d[3];
+    for (int r = 0; r < 3; ++r) d[r] = F.w2i[3 * r] * dir_world[0] + F.w2i[3 * r + 1] * dir_world[1] + F.w2i[3 * r + 2] * dir_world[2];
+    return make_ray<float>(F.eye_index, d);
+  }
+
+  // ---- one local ray through one macro-cell's trimmed box (section 5) ----
+  struct ActiveSurface {
+    int index;
+    const uint64_t* bits;
+  };
+
+  // Returns true when the ray hit anything in this box.
+  bool local_ray(int px, const Ray<float>& ray, const Vec3& dir_world, const IBox& box, int32_t start[3],
+                 const Int3& m, const ActiveSurface* act, int nact) {
+    PixelState& p = R.pixels[static_cast<std::size_t>(px)];
+    bool any_hit = false;
+    const int32_t ox = m[0] * n, oy = m[1] * n, oz = m[2] * n;
+    // The surfaces still to be found at this pixel, fixed until a hit changes them.
+    int live[Scene::kMaxSurfaces];
+    int nlive = 0;
+    for (int i = 0; i < nact; ++i)
+      if (!(p.done & (1u << act[i].index))) live[nlive++] = i;
+    walk_cells(ray, box, start, [&](const int32_t* c) {
+      const int bit = (c[0] - ox) + n * ((c[1] - oy) + n * (c[2] - oz));
+      struct Hit {
+        float t;
+        int s;
+      } hits[Scene::kMaxSurfaces];
+      int nh = 0;
+      float corners_organ[8];
+      bool have_organ = false, have_interval = false;
+      float t_in = 0, t_out = 0;
+      for (int li = 0; li < nlive; ++li) {
+        const ActiveSurface& as = act[live[li]];
+        if (!((as.bits[bit >> 6] >> (bit & 63)) & 1)) continue;
+        const int si = as.index;
+        SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(si)];
+        if (!have_interval) {
+          cell_interval(ray, c, t_in, t_out);
+          have_interval = true;
+          if (!(t_out > t_in)) return true;
+        }
+        float cc[8];
+        const float* cp = cc;
+        if (!s.tree) {
+          if (!have_organ) sampler.corners(nullptr, c[0], c[1], c[2], corners_organ);
+          have_organ = true;
+          cp = corners_organ;
+        } else {
+          sampler.corners(&s.view, c[0], c[1], c[2], cc);
+        }
+        CellRay<float> cr{{ray.e[0] - c[0], ray.e[1] - c[1], ray.e[2] - c[2]}, {ray.d[0], ray.d[1], ray.d[2]}};
+        const auto t = intersect_cell<float>(cp, s.threshold, cr, t_in, t_out, R.options.intersection);
+        if (t) hits[nh++] = {*t, si};
+      }
+      if (nh == 0) return true;
+      std::sort(hits, hits + nh, [](const Hit& a, const Hit& b) { return a.t < b.t || (a.t == b.t && a.s < b.s); });
+      any_hit = true;
+      for (int h = 0; h < nh; ++h)
+        if (composite(px, R.surfaces[static_cast<std::size_t>(hits[h].s)], hits[h].s, hits[h].t, c, ray, dir_world))
+          return false;
+      nlive = 0;
+      for (int i = 0; i < nact; ++i)
+        if (!(p.done & (1u << act[i].index))) live[nlive++] = i;
+      return nlive > 0;
+    });
+    return any_hit;
+  }
+
+  // ---- the macro-cell: trim, project, rasterize, cast ----
+  void macro_cell(const Int3& m, uint32_t mask, const int32_t* cursor, const PixelRect& rect, Scratch& sc,
+                  std::atomic<int32_t>& open) {
+    ActiveSurface act[Scene::kMaxSurfaces];
+    CellEntry locals[Scene::kMaxSurfaces];
+    const std::size_t words = static_cast<std::size_t>(R.words_per_cell);
+    if (sc.bits.size() < words * Scene::kMaxSurfaces) sc.bits.resize(words * Scene::kMaxSurfaces);
+    int nact = 0;
+    uint8_t lo[3] = {255, 255, 255}, hi[3] = {0, 0, 0};
+    for (int si = 0; si < static_cast<int>(R.surfaces.size()); ++si) {
+      if (!(mask & (1u << si))) continue;
+      SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(si)];
+      const std::size_t slot = s.tree ? static_cast<std::size_t>(cursor[si]) : static_cast<std::size_t>(R.octree.levels()[0].linear(m));
+      const uint64_t* bits = nullptr;
+      const CellEntry* e = entry(s, slot, m, sc.bits.data() + words * static_cast<std::size_t>(nact), bits, locals[nact]);
+      if (e->empty()) {
+        mask &= ~(1u << si);
+        continue;
+      }
+      act[nact].bits = bits;
+      act[nact].index = si;
+      for (int a = 0; a < 3; ++a) {
+        lo[a] = std::min(lo[a], e->lo[a]);
+        hi[a] = std::max(hi[a], e->hi[a]);
+      }
+      ++nact;
+    }
+    if (nact == 0) return;
+    IBox box;
+    double blo[3], bhi[3];
+    for (int a = 0; a < 3; ++a) {
+      box.lo[a] = m[a] * n + lo[a];
+      box.hi[a] = m[a] * n + hi[a];
+      blo[a] = box.lo[a];
+      bhi[a] = box.hi[a];
+    }
+    ++sc.macro_cells;
+    const RasterResult rr = rasterize_box(F.proj, F.eye_index, blo, bhi, rect, 1e-3, sc.rows);
+    if (rr == RasterResult::Empty) return;
+    auto cast = [&](int x, int y, int face_axis, int face_side) {
+      const int px = y * F.width + x;
+      PixelState& p = R.pixels[static_cast<std::size_t>(px)];
+      if (p.terminated || (p.done & mask) == mask) return;
+      Vec3 dw;
+      const Ray<float> ray = pixel_ray(x, y, dw);
+      float t_entry = 0;
+      int axis = -1;
+      int32_t start[3];
+      bool ok = false;
+      if (face_axis >= 0 && ray.d[face_axis] != 0 && ((face_side == 0) == (ray.d[face_axis] > 0))) {
+        const float plane = face_side == 0 ? float(box.lo[face_axis]) : float(box.hi[face_axis]);
+        t_entry = (plane - ray.e[face_axis]) * ray.inv[face_axis];
+        ok = t_entry >= 0 && start_cell(ray, box, t_entry, face_axis, start);
+      }
+      if (!ok) {  // inside the box, across the eye plane, or the margin put the pixel on the wrong face
+        if (!box_entry(ray, box, t_entry, axis)) return;
+        if (!start_cell(ray, box, t_entry, axis, start)) return;
+      }
+      ++sc.local_rays;
+      ++out.rays[static_cast<std::size_t>(px)];
+      local_ray(px, ray, dw, box, start, m, act, nact);
+      if (p.terminated) open.fetch_sub(1, std::memory_order_relaxed);
+    };
+    if (rr == RasterResult::Fallback) {
+      for (int y = rect.y0; y < rect.y1; ++y)
+        for (int x = rect.x0; x < rect.x1; ++x) cast(x, y, -1, 0);
+      return;
+    }
+    for (const RowSpans& row : sc.rows)
+      for (int s = 0; s < row.count; ++s)
+        for (int x = row.spans[s].x_begin; x < row.spans[s].x_end; ++x) cast(x, row.y, row.spans[s].axis, row.spans[s].side);
+  }
+
+  // ---- octree traversal per tile, front to back, culled by the tile's frustum (section 5) ----
+  struct Plane {
+    double n[3], d;
+  };
+
+  void traverse(int level, const Int3& c, uint32_t mask, const int32_t* parent_cursor, const Plane* planes,
+                const PixelRect& rect, Scratch& sc, std::atomic<int32_t>& open) {
+    if (open.load(std::memory_order_relaxed) <= 0) return;
+    const CellBox cb = R.octree.node_cells(level, c);
+    if (cb.empty()) return;
+    // Frustum culling: the box entirely behind one of the tile's planes.
+    const double cx[3] = {0.5 * (cb.lo[0] + cb.hi[0]), 0.5 * (cb.lo[1] + cb.hi[1]), 0.5 * (cb.lo[2] + cb.hi[2])};
+    const double hx[3] = {0.5 * (cb.hi[0] - cb.lo[0]), 0.5 * (cb.hi[1] - cb.lo[1]), 0.5 * (cb.hi[2] - cb.lo[2])};
+    for (int p = 0; p < 5; ++p) {
+      const Plane& pl = planes[p];
+      const double dist = pl.n[0] * cx[0] + pl.n[1] * cx[1] + pl.n[2] * cx[2] + pl.d;
+      const double rad = std::abs(pl.n[0]) * hx[0] + std::abs(pl.n[1]) * hx[1] + std::abs(pl.n[2]) * hx[2];
+      if (dist + rad < 0) return;
+    }
+    const auto& lv = R.octree.levels()[static_cast<std::size_t>(level)];
+    const int64_t node = lv.offset + lv.linear(c);
+    const float omin = static_cast<float>(organ_ranges[2 * node]), omax = static_cast<float>(organ_ranges[2 * node + 1]);
+    int32_t cursor[Scene::kMaxSurfaces];
+    for (int si = 0; si < static_cast<int>(R.surfaces.size()); ++si) {
+      if (!(mask & (1u << si))) continue;
+      const SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(si)];
+      bool active;
+      if (!s.tree) {
+        active = omin <= s.threshold && s.threshold < omax;
+      } else {
+        cursor[si] = parent_cursor[si];
+        const ObjectNode& on = s.tree->nodes[static_cast<std::size_t>(cursor[si])];
+        active = on.min <= s.threshold && s.threshold < on.max;
+      }
+      if (!active) mask &= ~(1u << si);
+    }
+    if (!mask) return;
+    if (level == 0) {
+      macro_cell(c, mask, cursor, rect, sc, open);
+      return;
+    }
+    const int32_t half = n << (level - 1);
+    int eye_side = 0;
+    for (int a = 0; a < 3; ++a)
+      if (F.eye_index[a] >= static_cast<double>((2 * c[a] + 1) * half)) eye_side |= 1 << a;
+    const auto& down = R.octree.levels()[static_cast<std::size_t>(level - 1)];
+    for (int i = 0; i < 8; ++i) {
+      const int b = i ^ eye_side;
+      const Int3 cc{2 * c[0] + (b & 1), 2 * c[1] + ((b >> 1) & 1), 2 * c[2] + ((b >> 2) & 1)};
+      if (cc[0] >= down.dims[0] || cc[1] >= down.dims[1] || cc[2] >= down.dims[2]) continue;
+      uint32_t child_mask = mask;
+      int32_t child_cursor[Scene::kMaxSurfaces];
+      for (int si = 0; si < static_cast<int>(R.surfaces.size()); ++si) {
+        if (!(mask & (1u << si))) continue;
+        const SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(si)];
+        if (!s.tree) continue;
+        const ObjectNode& on = s.tree->nodes[static_cast<std::size_t>(cursor[si])];
+        if (!(on.child_mask & (1u << b))) {
+          child_mask &= ~(1u << si);
+          continue;
+        }
+        child_cursor[si] = static_cast<int32_t>(on.first_child + std::popcount(static_cast<unsigned>(on.child_mask & ((1u << b) - 1))));
+      }
+      if (child_mask) traverse(level - 1, cc, child_mask, child_cursor, planes, rect, sc, open);
+    }
+  }
+
+  void tile_planes(const PixelRect& rect, Plane planes[5]) const {
+    const PixelCamera& cam = F.cam;
+    const double kx0 = (2.0 * rect.x0 / F.width - 1.0) * cam.tan_half * cam.aspect;
+    const double kx1 = (2.0 * rect.x1 / F.width - 1.0) * cam.tan_half * cam.aspect;
+    const double ky0 = (1.0 - 2.0 * rect.y0 / F.height) * cam.tan_half;
+    const double ky1 = (1.0 - 2.0 * rect.y1 / F.height) * cam.tan_half;
+    // Camera-space half-spaces (X, Y, Z along r, u, f) that contain the tile's rays.
+    const double cp[5][3] = {{1, 0, -kx0}, {-1, 0, kx1}, {0, -1, ky0}, {0, 1, -ky1}, {0, 0, 1}};
+    for (int p = 0; p < 5; ++p) {
+      // camera coordinate = proj.m * index + proj.b  =>  plane in index space: (cp . m) . index + cp . b
+      const double* m = F.proj.m;
+      for (int a = 0; a < 3; ++a) planes[p].n[a] = cp[p][0] * m[a] + cp[p][1] * m[3 + a] + cp[p][2] * m[6 + a];
+      planes[p].d = cp[p][0] * F.proj.b[0] + cp[p][1] * F.proj.b[1] + cp[p][2] * F.proj.b[2];
+      // A small slack so that boxes touching a tile edge are never culled by rounding.
+      const double nl = std::sqrt(planes[p].n[0] * planes[p].n[0] + planes[p].n[1] * planes[p].n[1] + planes[p].n[2] * planes[p].n[2]);
+      planes[p].d += 1e-6 * nl;
+    }
+  }
+
+  void cell_tile(const PixelRect& rect, Scratch& sc, std::atomic<int32_t>& open) {
+    Plane planes[5];
+    tile_planes(rect, planes);
+    uint32_t mask = 0;
+    int32_t cursor[Scene::kMaxSurfaces];
+    for (int si = 0; si < static_cast<int>(R.surfaces.size()); ++si) {
+      const SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(si)];
+      if (s.tree && s.tree->nodes.empty()) continue;
+      mask |= 1u << si;
+      cursor[si] = 0;
+    }
+    if (mask) traverse(R.octree.top_level(), {0, 0, 0}, mask, cursor, planes, rect, sc, open);
+  }
+
+  // ---- conventional first-hit ray casting (the baseline of section 6) ----
+  template <class Real>
+  void conventional_tile(const PixelRect& rect, Scratch& sc) {
+    const IBox volume{{0, 0, 0}, {cells[0], cells[1], cells[2]}};
+    const Intersection method = std::is_same_v<Real, double> ? Intersection::Exact : R.options.intersection;
+    const int ns = static_cast<int>(R.surfaces.size());
+    for (int y = rect.y0; y < rect.y1; ++y)
+      for (int x = rect.x0; x < rect.x1; ++x) {
+        const int px = y * F.width + x;
+        PixelState& p = R.pixels[static_cast<std::size_t>(px)];
+        Vec3 dw = F.cam.direction(x, y);
+        double d[3];
+        for (int r = 0; r < 3; ++r) d[r] = F.w2i[3 * r] * dw[0] + F.w2i[3 * r + 1] * dw[1] + F.w2i[3 * r + 2] * dw[2];
+        const Ray<Real> ray = make_ray<Real>(F.eye_index, d);
+        const Ray<float> fray = make_ray<float>(F.eye_index, d);
+        Real t_entry;
+        int axis;
+        int32_t c[3];
+        if (!box_entry(ray, volume, t_entry, axis) || !start_cell(ray, volume, t_entry, axis, c)) continue;
+        ++sc.local_rays;
+        ++out.rays[static_cast<std::size_t>(px)];
+        walk_cells(ray, volume, c, [&](const int32_t* cell) {
+          Real t_in = 0, t_out = 0;
+          bool have_interval = false;
+          struct Hit {
+            Real t;
+            int s;
+          } hits[Scene::kMaxSurfaces];
+          int nh = 0;
+          float organ[8];
+          bool have_organ = false;
+          for (int si = 0; si < ns; ++si) {
+            if (p.done & (1u << si)) continue;
+            SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(si)];
+            float cc[8];
+            const float* cp = cc;
+            if (!s.tree) {
+              if (!have_organ) sampler.corners(nullptr, cell[0], cell[1], cell[2], organ);
+              have_organ = true;
+              cp = organ;
+            } else {
+              sampler.corners(&s.view, cell[0], cell[1], cell[2], cc);
+            }
+            if (!is_surface_cell(cp, s.threshold)) continue;
+            if (!have_interval) {
+              cell_interval(ray, cell, t_in, t_out);
+              have_interval = true;
+            }
+            CellRay<Real> cr{{ray.e[0] - cell[0], ray.e[1] - cell[1], ray.e[2] - cell[2]}, {ray.d[0], ray.d[1], ray.d[2]}};
+            const auto t = intersect_cell<Real>(cp, static_cast<Real>(s.threshold), cr, t_in, t_out, method);
+            if (t) hits[nh++] = {*t, si};
+          }
+          if (nh == 0) return true;
+          std::sort(hits, hits + nh, [](const Hit& a, const Hit& b) { return a.t < b.t || (a.t == b.t && a.s < b.s); });
+          for (int h = 0; h < nh; ++h)
+            if (composite(px, R.surfaces[static_cast<std::size_t>(hits[h].s)], hits[h].s, static_cast<float>(hits[h].t),
+                          cell, fray, dw))
+              return false;
+          return true;
+        });
+      }
+  }
+};
+
+}  // namespace
+
+template <class T, class L>
+void Renderer::Impl::render_tiles(FrameImages& out) {
+  const int ts = std::max(8, options.tile_size);
+  const int tx = (frame.width + ts - 1) / ts, ty = (frame.height + ts - 1) / ts;
+  const int ntiles = tx * ty;
+  if (static_cast<int>(tile_open.size()) < ntiles) tile_open = std::vector<std::atomic<int32_t>>(static_cast<std::size_t>(ntiles));
+  std::atomic<int> next{0};
+  int threads = options.threads > 0 ? options.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  threads = std::min(threads, ntiles);
+  if (static_cast<int>(scratch.size()) < threads) scratch.resize(static_cast<std::size_t>(threads));
+  auto work = [&](int ti) {
+    Engine<T, L> eng(*this, out);
+    Scratch& sc = scratch[static_cast<std::size_t>(ti)];
+    sc.local_rays = sc.macro_cells = 0;
+    while (true) {
+      const int t = next.fetch_add(1);
+      if (t >= ntiles) break;
+      const PixelRect rect{(t % tx) * ts, (t / tx) * ts, std::min(frame.width, (t % tx + 1) * ts),
+                           std::min(frame.height, (t / tx + 1) * ts)};
+      auto& open = tile_open[static_cast<std::size_t>(t)];
+      open.store((rect.x1 - rect.x0) * (rect.y1 - rect.y0));
+      switch (options.method) {
+        case Method::Cell: eng.cell_tile(rect, sc, open); break;
+        case Method::Conventional: eng.template conventional_tile<float>(rect, sc); break;
+        case Method::Reference: eng.template conventional_tile<double>(rect, sc); break;
+      }
+    }
+  };
+  if (threads <= 1) {
+    work(0);
+  } else {
+    std::vector<std::thread> pool;
+    for (int i = 0; i < threads; ++i) pool.emplace_back(work, i);
+    for (auto& th : pool) th.join();
+  }
+}
+
+FrameStats Renderer::Impl::render(const CameraFrame& camera, FrameImages& out) {
+  const int w = out.width, h = out.height;
+  if (w <= 0 || h <= 0) throw std::invalid_argument("render: image size must be positive");
+  const std::size_t np = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
+  out.rgb.resize(np * 3);
+  out.depth.resize(np);
+  out.ids.resize(np);
+  out.rays.resize(np);
+  pixels.resize(np);
+  auto cpu_now = [] {
+    timespec ts{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
+  };
+  const double cpu0 = cpu_now();
+  const auto t0 = std::chrono::steady_clock::now();
+  std::memset(static_cast<void*>(pixels.data()), 0, np * sizeof(PixelState));
+  std::fill(out.depth.begin(), out.depth.end(), std::numeric_limits<float>::infinity());
+  std::fill(out.ids.begin(), out.ids.end(), FrameImages::kNoObject);
+  std::fill(out.rays.begin(), out.rays.end(), uint16_t{0});
+
+  FrameContext& f = frame;
+  f.cam = make_pixel_camera(camera, w, h);
+  f.width = w;
+  f.height = h;
+  const Grid& g = scan.grid();
+  const Vec3 e = g.world_to_index(camera.eye);
+  for (int a = 0; a < 3; ++a) f.eye_index[a] = e[a];
+  const Mat3 w2i = g.world_to_index_linear();
+  for (int i = 0; i < 9; ++i) f.w2i[i] = w2i[static_cast<std::size_t>(i)];
+  // index -> camera: rows r, u, f applied to (origin + A p - eye).
+  const Mat3 a = g.index_to_world_linear();
+  const Vec3* axes[3] = {&f.cam.r, &f.cam.u, &f.cam.f};
+  for (int r = 0; r < 3; ++r) {
+    const Vec3& v = *axes[r];
+    for (int c = 0; c < 3; ++c)
+      f.proj.m[3 * r + c] = v[0] * a[static_cast<std::size_t>(c)] + v[1] * a[static_cast<std::size_t>(3 + c)] + v[2] * a[static_cast<std::size_t>(6 + c)];
+    f.proj.b[r] = v[0] * (g.origin[0] - camera.eye[0]) + v[1] * (g.origin[1] - camera.eye[1]) + v[2] * (g.origin[2] - camera.eye[2]);
+  }
+  f.proj.sx_scale = 0.5 * w / (f.cam.tan_half * f.cam.aspect);
+  f.proj.sy_scale = 0.5 * h / f.cam.tan_half;
+  f.proj.width = w;
+  f.proj.height = h;
+
+  auto dispatch_labels = [&](auto scan_tag) {
+    using T = decltype(scan_tag);
+    if (!labels || labels->type() == ScalarType::UInt8) {
+      render_tiles<T, uint8_t>(out);
+    } else {
+      render_tiles<T, uint16_t>(out);
+    }
+  };
+  switch (scan.type()) {
+    case ScalarType::UInt8: dispatch_labels(uint8_t{}); break;
+    case ScalarType::Int8: dispatch_labels(int8_t{}); break;
+    case ScalarType::UInt16: dispatch_labels(uint16_t{}); break;
+    case ScalarType::Int16: dispatch_labels(int16_t{}); break;
+    case ScalarType::Float32: dispatch_labels(float{}); break;
+    default: throw std::invalid_argument("render: unsupported scan type");
+  }
+
+  FrameStats st;
+  const auto& bg = scene.background;
+  for (std::size_t i = 0; i < np; ++i) {
+    const PixelState& p = pixels[i];
+    for (int c = 0; c < 3; ++c) {
+      const float v = p.rgb[c] + (1 - p.alpha) * bg[static_cast<std::size_t>(c)];
+      out.rgb[3 * i + static_cast<std::size_t>(c)] = static_cast<uint8_t>(std::lround(std::clamp(v, 0.f, 1.f) * 255.f));
+    }
+    if (out.ids[i] != FrameImages::kNoObject) ++st.pixels_hit;
+  }
+  st.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  st.cpu_ms = cpu_now() - cpu0;
+  for (const auto& sc : scratch) {
+    st.local_rays += sc.local_rays;
+    st.macro_cells_rasterized += sc.macro_cells;
+  }
+  st.local_rays_per_pixel = static_cast<double>(st.local_rays) / static_cast<double>(np);
+  return st;
+}
+
+Renderer::Renderer(const Volume& scan, const Volume* labels, const Octree& octree, const Scene& scene,
+                   const RenderOptions& options, const std::string& scene_path)
+    : impl_(std::make_unique<Impl>(scan, labels, octree, options)) {
+  if (scan.type() == ScalarType::Int32 || scan.type() == ScalarType::Float64)
+    throw std::invalid_argument("render: convert int32/float64 scans to float32 first");
+  if (labels && labels->type() != ScalarType::UInt8 && labels->type() != ScalarType::UInt16)
+    throw std::invalid_argument("render: labels must be uint8 or uint16");
+  impl_->setup_scene(scene, scene_path);
+}
+
+Renderer::~Renderer() = default;
+void Renderer::set_scene(const Scene& scene, const std::string& path) { impl_->setup_scene(scene, path); }
+const RenderOptions& Renderer::options() const { return impl_->options; }
+void Renderer::set_options(const RenderOptions& o) { impl_->options = o; }
+FrameStats Renderer::render(const CameraFrame& camera, FrameImages& out) { return impl_->render(camera, out); }
+
+}  // namespace ve

@@ -1,0 +1,77 @@
+// Cell-based first-hit ray casting (paper section 5) and the conventional first-hit ray caster it is compared
+// with (section 6), rendering several iso-surfaces, each on its object's field with its own threshold.
+#pragma once
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "camera.h"
+#include "intersection.h"
+#include "octree.h"
+#include "scene.h"
+#include "volume.h"
+
+namespace ve {
+
+enum class Method {
+  Cell,          // the paper's algorithm: octree, trimmed macro-cells, rasterized projections, local rays
+  Conventional,  // each pixel's ray from the eye through the whole volume, cell by cell, no octree
+  Reference,     // conventional traversal, exact intersection in double precision: the accuracy ground truth
+};
+
+struct RenderOptions {
+  Method method = Method::Cell;
+  Intersection intersection = Intersection::Exact;
+  int threads = 0;       // 0: all hardware threads
+  int tile_size = 32;    // pixels; tiles are the unit of parallel work
+  bool depth_any = false;  // depth of the first hit of any surface rather than of the first opaque one
+  bool est = false;        // early scan line termination (section 5.2)
+  bool hole_fill = false;  // recover pixels EST left wrongly blank
+};
+
+// Per-frame outputs, allocated once per sequence and reused.
+struct FrameImages {
+  int width = 0, height = 0;
+  std::vector<uint8_t> rgb;     // 8-bit sRGB-ish colour, row 0 at the top
+  std::vector<float> depth;     // mm along the ray to the first opaque hit, +inf where none
+  std::vector<uint16_t> ids;    // object of the first hit of any surface; kNoObject where nothing is hit
+  std::vector<uint16_t> rays;   // local rays cast per pixel (the paper's figure 6)
+  static constexpr uint16_t kNoObject = 65535;
+};
+
+struct FrameStats {
+  double time_ms = 0;
+  double cpu_ms = 0;  // CPU time of all render threads: steadier than time_ms on a shared machine
+  int64_t local_rays = 0;
+  double local_rays_per_pixel = 0;
+  int64_t macro_cells_rasterized = 0;
+  int64_t pixels_hit = 0;
+  int64_t holes_detected = 0, holes_filled = 0;
+};
+
+class Renderer {
+ public:
+  // `labels` may be null when the scene shows the organ field only. The octree supplies each object's field
+  // definition; it must have been built from this scan and these labels (Octree::check_matches).
+  // Throws InputError naming `scene_path` when a surface names an object the octree does not have.
+  Renderer(const Volume& scan, const Volume* labels, const Octree& octree, const Scene& scene,
+           const RenderOptions& options, const std::string& scene_path = "scene");
+  ~Renderer();
+  Renderer(const Renderer&) = delete;
+  Renderer& operator=(const Renderer&) = delete;
+
+  // A new scene (e.g. changed thresholds) with the same volume and octree: no rebuild, caches are reset.
+  void set_scene(const Scene& scene, const std::string& scene_path = "scene");
+  const RenderOptions& options() const;
+  void set_options(const RenderOptions& options);
+
+  FrameStats render(const CameraFrame& camera, FrameImages& out);
+
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace ve

@@ -1,0 +1,328 @@
+#include "renderer.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "phantom.h"
+#include "scene_data.h"
+#include "volume_io.h"
+
+namespace ve {
+namespace {
+
+struct Agreement {
+  int64_t pixels = 0, id_mismatch = 0, depth_mismatch = 0, color_mismatch = 0;
+  double max_depth_diff = 0;
+};
+
+Agreement compare(const FrameImages& a, const FrameImages& b, double depth_tol, int color_tol) {
+  Agreement r;
+  r.pixels = static_cast<int64_t>(a.depth.size());
+  for (std::size_t i = 0; i < a.depth.size(); ++i) {
+    if (a.ids[i] != b.ids[i]) ++r.id_mismatch;
+    const bool fa = std::isfinite(a.depth[i]), fb = std::isfinite(b.depth[i]);
+    if (fa != fb) {
+      ++r.depth_mismatch;
+    } else if (fa) {
+      const double d = std::abs(double(a.depth[i]) - double(b.depth[i]));
+      r.max_depth_diff = std::max(r.max_depth_diff, d);
+      if (d > depth_tol) ++r.depth_mismatch;
+    }
+    for (int c = 0; c < 3; ++c)
+      if (std::abs(int(a.rgb[3 * i + c]) - int(b.rgb[3 * i + c])) > color_tol) {
+        ++r.color_mismatch;
+        break;
+      }
+  }
+  return r;
+}
+
+void expect_no_nan(const FrameImages& img) {
+  for (float d : img.depth) ASSERT_FALSE(std::isnan(d));
+}
+
+FrameImages render(const Volume& v, const Volume* labels, const Octree& t, const Scene& s, const CameraFrame& c,
+                   Method m, Intersection x = Intersection::Exact, int size = 96, FrameStats* stats = nullptr) {
+  RenderOptions o;
+  o.method = m;
+  o.intersection = x;
+  o.threads = 2;
+  o.tile_size = 16;
+  Renderer r(v, labels, t, s, o);
+  FrameImages img;
+  img.width = size;
+  img.height = size;
+  const FrameStats st = r.render(c, img);
+  if (stats) *stats = st;
+  return img;
+}
+
+Scene one_surface(double threshold, uint32_t object = 0, float opacity = 1) {
+  Scene s;
+  Surface f;
+  f.object = object;
+  f.threshold = threshold;
+  f.opacity = opacity;
+  s.surfaces.push_back(f);
+  return s;
+}
+
+// Cell-based and conventional casting visit the same cells with the same intersection arithmetic.
+void expect_cell_equals_conventional(const Volume& v, const Volume* labels, const Octree& t, const Scene& s,
+                                     const CameraFrame& c, int size = 96, const char* what = "") {
+  const auto a = render(v, labels, t, s, c, Method::Cell, Intersection::Exact, size);
+  const auto b = render(v, labels, t, s, c, Method::Conventional, Intersection::Exact, size);
+  expect_no_nan(a);
+  const Agreement g = compare(a, b, 1e-4, 1);
+  EXPECT_EQ(g.id_mismatch, 0) << what;
+  EXPECT_EQ(g.depth_mismatch, 0) << what << " max depth difference " << g.max_depth_diff;
+  EXPECT_EQ(g.color_mismatch, 0) << what;
+}
+
+Grid cube_grid(int64_t n, double spacing = 1.0) {
+  Grid g;
+  g.size = {n, n, n};
+  g.spacing = {spacing, spacing, spacing};
+  return g;
+}
+
+TEST(Renderer, ExactHitsLieOnTheTrilinearSurface) {
+  const Grid g = cube_grid(12, 1.0);
+  const AnalyticPhantom p = trilinear_phantom({10, 3, -2, 0.4, 1.5, -0.3, 0.2, 0.05}, g, 25.0);
+  const Volume v = sample_phantom(p, g, ScalarType::Float32);
+  const Octree t = Octree::build(v, nullptr, {}, 4);
+  CameraFrame c;
+  c.eye = {-8, 5.5, 20};
+  c.look_at = {5.5, 5.5, 5.5};
+  c.up = {0, 0, 1};
+  c.fov_deg = 50;
+  const Scene s = one_surface(p.iso);
+  for (Intersection x : {Intersection::Exact, Intersection::Neubauer, Intersection::Linear}) {
+    const auto img = render(v, nullptr, t, s, c, Method::Cell, x, 128);
+    const PixelCamera cam = make_pixel_camera(c, 128, 128);
+    double worst = 0;
+    int hits = 0;
+    for (int y = 0; y < 128; ++y)
+      for (int xx = 0; xx < 128; ++xx) {
+        const float d = img.depth[static_cast<std::size_t>(y * 128 + xx)];
+        if (!std::isfinite(d)) continue;
+        ++hits;
+        const Vec3 dir = cam.direction(xx, y);
+        const Vec3 hit{c.eye[0] + d * dir[0], c.eye[1] + d * dir[1], c.eye[2] + d * dir[2]};
+        worst = std::max(worst, std::abs(p.distance(hit)));  // spacing 1: mm == voxels
+      }
+    ASSERT_GT(hits, 1000);
+    std::printf("trilinear phantom, %s intersection: worst distance of a hit from the surface %.3g voxel\n",
+                x == Intersection::Exact ? "exact" : x == Intersection::Neubauer ? "neubauer" : "linear", worst);
+    if (x == Intersection::Exact) {
+      EXPECT_LT(worst, 1e-3);
+    }
+  }
+}
+
+TEST(Renderer, SphereErrorsOfEachIntersectionMethodAreMeasured) {
+  const Grid g = cube_grid(40, 0.8);
+  const Vec3 centre{15.6, 15.6, 15.6};
+  const AnalyticPhantom p = sphere_phantom(centre, 10.0, 50.0, 800.0);
+  const Volume v = sample_phantom(p, g, ScalarType::Int16);
+  const Octree t = Octree::build(v, nullptr, {}, 4);
+  CameraFrame c;
+  c.eye = {15.6, -40, 25};
+  c.look_at = centre;
+  c.up = {0, 0, 1};
+  c.fov_deg = 40;
+  for (Intersection x : {Intersection::Exact, Intersection::Neubauer, Intersection::Linear}) {
+    const auto img = render(v, nullptr, t, one_surface(0), c, Method::Cell, x, 128);
+    const PixelCamera cam = make_pixel_camera(c, 128, 128);
+    double worst = 0, sum = 0;
+    int hits = 0;
+    for (int y = 0; y < 128; ++y)
+      for (int xx = 0; xx < 128; ++xx) {
+        const float d = img.depth[static_cast<std::size_t>(y * 128 + xx)];
+        if (!std::isfinite(d)) continue;
+        const Vec3 dir = cam.direction(xx, y);
+        const Vec3 hit{c.eye[0] + d * dir[0], c.eye[1] + d * dir[1], c.eye[2] + d * dir[2]};
+        const double e = std::abs(p.distance(hit));
+        worst = std::max(worst, e);
+        sum += e;
+        ++hits;
+      }
+    ASSERT_GT(hits, 2000);
+    std::printf("sphere r=10 mm, %s: mean %.4f mm, worst %.4f mm from the true sphere\n",
+                x == Intersection::Exact ? "exact" : x == Intersection::Neubauer ? "neubauer" : "linear", sum / hits, worst);
+    // The sampled cone profile's trilinear interpolant stays within a small fraction of a voxel of the sphere.
+    EXPECT_LT(worst, 0.1);
+  }
+}
+
+class TubeScene : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    g_ = cube_grid(48, 1.0);
+    const auto line = bifurcation_centre_line({0, 0, 0}, {47, 47, 47});
+    p_ = airway_phantom(line, 6.0, 2.5);
+    v_ = sample_phantom(p_, g_, ScalarType::Int16);
+    t_ = Octree::build(v_, nullptr, {}, 4);
+  }
+  Grid g_;
+  AnalyticPhantom p_;
+  Volume v_;
+  Octree t_;
+};
+
+TEST_F(TubeScene, CameraInsideAMacroCell) {
+  CameraFrame c;
+  c.eye = {23.5, 23.3, 38.2};
+  c.look_at = {23.5, 23.5, 10};
+  c.up = {0, 1, 0};
+  expect_cell_equals_conventional(v_, nullptr, t_, one_surface(-500), c, 96, "eye inside a macro-cell");
+}
+
+TEST_F(TubeScene, EyeExactlyOnCellAndMacroCellBoundaries) {
+  for (const Vec3& eye : {Vec3{24, 24, 40}, Vec3{24, 23, 36}, Vec3{20, 24, 32}}) {
+    CameraFrame c;
+    c.eye = eye;
+    c.look_at = {eye[0] + 0.3, eye[1] - 0.2, 10};
+    c.up = {0, 1, 0};
+    expect_cell_equals_conventional(v_, nullptr, t_, one_surface(-500), c, 96, "eye on a boundary");
+  }
+}
+
+TEST_F(TubeScene, AxisParallelRays) {
+  // An odd image size puts the centre pixel's ray, and the middle row and column, exactly on the axes' planes.
+  CameraFrame c;
+  c.eye = {24, 24, 40};
+  c.look_at = {24, 24, 0};
+  c.up = {0, 1, 0};
+  expect_cell_equals_conventional(v_, nullptr, t_, one_surface(-500), c, 97, "axis-parallel view");
+  c.eye = {-10, 24, 24};
+  c.look_at = {50, 24, 24};
+  c.up = {0, 0, 1};
+  expect_cell_equals_conventional(v_, nullptr, t_, one_surface(-500), c, 97, "axis-parallel view from outside");
+}
+
+TEST_F(TubeScene, RandomCamerasInsideAndOutside) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(0, 1);
+  for (int i = 0; i < 12; ++i) {
+    CameraFrame c;
+    if (i % 2) {
+      c.eye = {u(rng) * 47, u(rng) * 47, u(rng) * 47};
+    } else {
+      c.eye = {-30 + 100 * u(rng), -30 + 100 * u(rng), -30 + 100 * u(rng)};
+    }
+    c.look_at = {10 + 27 * u(rng), 10 + 27 * u(rng), 10 + 27 * u(rng)};
+    c.up = {u(rng) - 0.5, u(rng) - 0.5, 1};
+    c.fov_deg = 30 + 60 * u(rng);
+    expect_cell_equals_conventional(v_, nullptr, t_, one_surface(-900 + 800 * u(rng)), c, 64, "random camera");
+  }
+}
+
+TEST(Renderer, CameraInsideAnOpaqueObjectSeesItsInsideWall) {
+  const Grid g = cube_grid(40, 1.0);
+  const Vec3 centre{19.5, 19.5, 19.5};
+  const AnalyticPhantom p = sphere_phantom(centre, 9.0, 50.0, 800.0);
+  const Volume v = sample_phantom(p, g, ScalarType::Int16);
+  const Octree t = Octree::build(v, nullptr, {}, 4);
+  CameraFrame c;
+  c.eye = {19.3, 19.6, 19.45};
+  c.look_at = {19.3, 30, 19.45};
+  c.up = {0, 0, 1};
+  const auto img = render(v, nullptr, t, one_surface(0), c, Method::Cell, Intersection::Exact, 64);
+  for (float d : img.depth) {
+    ASSERT_TRUE(std::isfinite(d));
+    EXPECT_NEAR(d, 9.0, 0.35);  // the eye is within 0.25 mm of the centre
+  }
+  expect_cell_equals_conventional(v, nullptr, t, one_surface(0), c, 64, "inside an opaque sphere");
+}
+
+TEST(Renderer, ThresholdChangeNeedsNoRebuild) {
+  const Grid g = cube_grid(32, 1.0);
+  const auto line = bifurcation_centre_line({0, 0, 0}, {31, 31, 31});
+  const Volume v = sample_phantom(airway_phantom(line, 4.0, 2.0), g, ScalarType::Int16);
+  const Octree t = Octree::build(v, nullptr, {}, 4);
+  CameraFrame c;
+  c.eye = {15.5, 15.5, 28};
+  c.look_at = {15.5, 15.5, 0};
+  c.up = {0, 1, 0};
+  RenderOptions o;
+  o.threads = 1;
+  Renderer r(v, nullptr, t, one_surface(-500), o);
+  FrameImages first, second;
+  first.width = first.height = second.width = second.height = 64;
+  r.render(c, first);
+  r.set_scene(one_surface(-200));
+  r.render(c, second);
+  const auto want = render(v, nullptr, t, one_surface(-200), c, Method::Conventional, Intersection::Exact, 64);
+  const Agreement a = compare(second, want, 1e-4, 1);
+  EXPECT_EQ(a.depth_mismatch, 0);
+  EXPECT_EQ(a.color_mismatch, 0);
+  EXPECT_GT(compare(first, second, 1e-4, 1).depth_mismatch, 100) << "the new threshold changed nothing";
+}
+
+class ChestCta : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    scan_ = new Volume(load_scan(std::string(VE_TESTDATA_DIR) + "/chest-cta/ct.nii.gz"));
+    labels_ = new Volume(load_labels(std::string(VE_TESTDATA_DIR) + "/chest-cta/ref-aorta.nii.gz", scan_->grid()));
+    octree_ = new Octree(Octree::build(*scan_, labels_, {}, 4));
+    path_ = new std::vector<CameraFrame>(
+        read_camera_path(std::string(VE_TESTDATA_DIR) + "/chest-cta/trachea-path.json", scan_->grid()));
+  }
+  static void TearDownTestSuite() {
+    delete scan_;
+    delete labels_;
+    delete octree_;
+    delete path_;
+  }
+  static Volume* scan_;
+  static Volume* labels_;
+  static Octree* octree_;
+  static std::vector<CameraFrame>* path_;
+};
+Volume* ChestCta::scan_ = nullptr;
+Volume* ChestCta::labels_ = nullptr;
+Octree* ChestCta::octree_ = nullptr;
+std::vector<CameraFrame>* ChestCta::path_ = nullptr;
+
+TEST_F(ChestCta, CellEqualsConventionalAndAgreesWithReferenceAlongTheTracheaPath) {
+  Scene s = one_surface(-500);
+  int64_t agree = 0, total = 0;
+  for (std::size_t f = 0; f < path_->size(); f += 3) {
+    const auto cell = render(*scan_, labels_, *octree_, s, (*path_)[f], Method::Cell, Intersection::Exact, 128);
+    const auto conv = render(*scan_, labels_, *octree_, s, (*path_)[f], Method::Conventional, Intersection::Exact, 128);
+    const auto ref = render(*scan_, labels_, *octree_, s, (*path_)[f], Method::Reference, Intersection::Exact, 128);
+    const Agreement a = compare(cell, conv, 1e-4, 1);
+    EXPECT_EQ(a.depth_mismatch, 0) << "frame " << f << ": max depth difference " << a.max_depth_diff << " mm";
+    EXPECT_EQ(a.id_mismatch, 0) << "frame " << f;
+    for (std::size_t i = 0; i < cell.depth.size(); ++i) {
+      ++total;
+      const bool fa = std::isfinite(cell.depth[i]), fb = std::isfinite(ref.depth[i]);
+      if (cell.ids[i] == ref.ids[i] && fa == fb && (!fa || std::abs(cell.depth[i] - ref.depth[i]) < 0.01)) ++agree;
+    }
+  }
+  const double share = double(agree) / double(total);
+  std::printf("cell vs reference: %.4f%% of %lld pixels agree (depth within 0.01 mm)\n", 100 * share,
+              static_cast<long long>(total));
+  EXPECT_GE(share, 0.999);
+}
+
+TEST_F(ChestCta, TransparentWallOverAnOpaqueObject) {
+  Scene s;
+  Surface wall;
+  wall.threshold = -500;
+  wall.opacity = 0.35f;
+  wall.color = {1.0f, 0.85f, 0.75f};
+  Surface aorta;
+  aorta.object = 1;
+  aorta.threshold = 150;
+  aorta.color = {0.85f, 0.1f, 0.1f};
+  s.surfaces = {wall, aorta};
+  for (std::size_t f = 0; f < path_->size(); f += 6)
+    expect_cell_equals_conventional(*scan_, labels_, *octree_, s, (*path_)[f], 96, "wall over aorta");
+}
+
+}  // namespace
+}  // namespace ve

@@ -1,0 +1,49 @@
+// The shared front-end skeleton of every tool: CLI11 parsing and the documented exit codes.
+#pragma once
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <new>
+#include <string>
+
+#include "error.h"
+#include "interrupt.h"
+
+namespace ve {
+
+// Parses the command line, runs `body`, and maps what it throws to one line on stderr and an exit code:
+// 0 success, 1 bad input or I/O (InputError and other runtime errors), 2 usage, 130 interrupted.
+template <class Body>
+int run_tool(CLI::App& app, int argc, char** argv, Body&& body) {
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    // --help and --version arrive as "errors" with exit code 0.
+    if (e.get_exit_code() == 0) {
+      app.exit(e);
+      return kExitOk;
+    }
+    std::fprintf(stderr, "%s: %s (see --help)\n", app.get_name().c_str(), e.what());
+    return kExitUsage;
+  }
+  install_interrupt_handlers();
+  try {
+    body();
+    return kExitOk;
+  } catch (const UsageError& e) {
+    std::fprintf(stderr, "%s: %s\n", app.get_name().c_str(), e.what());
+    return kExitUsage;
+  } catch (const Interrupted&) {
+    std::fprintf(stderr, "%s: interrupted; completed outputs were kept\n", app.get_name().c_str());
+    return kExitInterrupted;
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "%s: out of memory\n", app.get_name().c_str());
+    return kExitBadInput;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "%s: %s\n", app.get_name().c_str(), e.what());
+    return kExitBadInput;
+  }
+}
+
+inline void add_version(CLI::App& app) { app.set_version_flag("--version", std::string(VE_VERSION)); }
+
+}  // namespace ve

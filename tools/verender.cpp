@@ -1,0 +1,183 @@
+// verender: cell-based first-hit ray casting of a scene's iso-surfaces along a camera path (paper section 5),
+// with conventional ray casting as the baseline and a double-precision reference.
+#include <algorithm>
+#include <cmath>
+#include <nlohmann/json.hpp>
+
+#include "atomic_file.h"
+#include "camera.h"
+#include "colormap.h"
+#include "frame_pattern.h"
+#include "image_io.h"
+#include "interrupt.h"
+#include "octree.h"
+#include "progress.h"
+#include "renderer.h"
+#include "scene.h"
+#include "scene_data.h"
+#include "tool_main.h"
+
+namespace {
+
+struct Summary {
+  double min = 0, max = 0, mean = 0, median = 0;
+};
+
+Summary summarize(std::vector<double> v) {
+  Summary s;
+  if (v.empty()) return s;
+  std::sort(v.begin(), v.end());
+  s.min = v.front();
+  s.max = v.back();
+  double sum = 0;
+  for (double x : v) sum += x;
+  s.mean = sum / static_cast<double>(v.size());
+  const std::size_t n = v.size();
+  s.median = n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+  return s;
+}
+
+nlohmann::json to_json(const Summary& s) {
+  return {{"min", s.min}, {"max", s.max}, {"mean", s.mean}, {"median", s.median}};
+}
+
+void parse_size(const std::string& spec, int& w, int& h) {
+  const auto x = spec.find('x');
+  try {
+    if (x == std::string::npos) throw std::invalid_argument("x");
+    std::size_t u1 = 0, u2 = 0;
+    w = std::stoi(spec.substr(0, x), &u1);
+    h = std::stoi(spec.substr(x + 1), &u2);
+    if (u1 != x || u2 != spec.size() - x - 1) throw std::invalid_argument("x");
+  } catch (const std::exception&) {
+    throw ve::UsageError("--size " + spec + ": expected WxH, e.g. 512x512");
+  }
+  if (w < 1 || h < 1 || w > 16384 || h > 16384) throw ve::UsageError("--size " + spec + ": each side must be 1..16384");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Renders iso-surfaces of a CT scan along a camera path by cell-based first-hit ray casting.", "verender"};
+  ve::add_version(app);
+  std::string volume_path, labels_path, octree_path, scene_path, camera_path, size = "512x512", output;
+  std::string frames_spec, shard, method = "cell", intersection = "exact", stats_path, depth_pattern, ids_pattern,
+                                  rays_pattern, est = "off", hole_fill = "off";
+  int threads = 0, tile = 32;
+  bool depth_any = false;
+  app.add_option("--volume", volume_path, "The scan")->required();
+  app.add_option("--labels", labels_path, "Label volume the octree was built with");
+  app.add_option("--octree", octree_path, "Octree from vebuild-octree")->required();
+  app.add_option("--scene", scene_path, "Scene JSON: surfaces, thresholds, colours, opacities")->required();
+  app.add_option("--camera", camera_path, "Camera path JSON")->required();
+  app.add_option("--size", size, "Image size WxH in pixels")->capture_default_str();
+  app.add_option("--output", output, "Colour frames, a pattern such as 'out/frame_%04d.png'")->required();
+  app.add_option("--frames", frames_spec, "Frames A-B (inclusive indices into the camera path)");
+  app.add_option("--shard", shard, "I/N: render every N-th selected frame starting at the I-th");
+  app.add_option("--method", method, "cell | conventional | reference")
+      ->check(CLI::IsMember({"cell", "conventional", "reference"}))->capture_default_str();
+  app.add_option("--intersection", intersection, "exact | neubauer | linear")
+      ->check(CLI::IsMember({"exact", "neubauer", "linear"}))->capture_default_str();
+  app.add_option("--threads", threads, "Render threads (0: all cores)")->check(CLI::Range(0, 256));
+  app.add_option("--tile", tile, "Tile size in pixels for parallel work")->check(CLI::Range(8, 1024));
+  app.add_option("--stats", stats_path, "Per-frame statistics JSON");
+  app.add_option("--depth", depth_pattern, "Depth images (float EXR, mm along the ray, inf for no hit)");
+  app.add_flag("--depth-any", depth_any, "Depth of the first hit of any surface, not only of opaque ones");
+  app.add_option("--ids", ids_pattern, "Object-id images (16-bit PNG; 65535 where nothing is hit)");
+  app.add_option("--rays", rays_pattern, "Local rays per pixel as a heat map (0 black .. 8 and more white)");
+  app.add_option("--est", est, "Early scan line termination (section 5.2): on | off")->check(CLI::IsMember({"on", "off"}));
+  app.add_option("--hole-fill", hole_fill, "Recover pixels EST left blank: on | off")->check(CLI::IsMember({"on", "off"}));
+  return ve::run_tool(app, argc, argv, [&] {
+    int w = 0, h = 0;
+    parse_size(size, w, h);
+    const std::vector<std::string> inputs{volume_path, labels_path, octree_path, scene_path, camera_path};
+    for (const auto& p : {output, depth_pattern, ids_pattern, rays_pattern})
+      if (!p.empty()) ve::format_frame(p, 0);  // validates the pattern
+    if (!stats_path.empty()) ve::refuse_overwriting_inputs(stats_path, inputs);
+
+    const ve::Volume scan = ve::load_scan(volume_path);
+    ve::Volume labels;
+    if (!labels_path.empty()) labels = ve::load_labels(labels_path, scan.grid());
+    const ve::Volume* lp = labels_path.empty() ? nullptr : &labels;
+    const ve::Octree octree = ve::Octree::read(octree_path);
+    octree.check_matches(scan, lp, octree_path);
+    const ve::Scene scene = ve::read_scene(scene_path);
+    const auto path = ve::read_camera_path(camera_path, scan.grid());
+    auto frames = ve::apply_shard(ve::parse_frame_range(frames_spec, static_cast<int>(path.size())), shard);
+    if (frames.size() > 1 && !ve::is_frame_pattern(output))
+      throw ve::UsageError("--output " + output + ": several frames need a pattern such as frame_%04d.png");
+
+    ve::RenderOptions opt;
+    opt.method = method == "cell" ? ve::Method::Cell : method == "conventional" ? ve::Method::Conventional : ve::Method::Reference;
+    opt.intersection = intersection == "exact" ? ve::Intersection::Exact
+                       : intersection == "neubauer" ? ve::Intersection::Neubauer : ve::Intersection::Linear;
+    opt.threads = threads;
+    opt.tile_size = tile;
+    opt.depth_any = depth_any;
+    opt.est = est == "on";
+    opt.hole_fill = hole_fill == "on";
+    ve::Renderer renderer(scan, lp, octree, scene, opt, scene_path);
+    ve::FrameImages img;
+    img.width = w;
+    img.height = h;
+    std::vector<uint8_t> heat(static_cast<std::size_t>(w) * static_cast<std::size_t>(h) * 3);
+
+    nlohmann::json stats;
+    stats["method"] = method;
+    stats["intersection"] = intersection;
+    stats["size"] = {w, h};
+    stats["est"] = opt.est;
+    stats["hole_fill"] = opt.hole_fill;
+    stats["frames"] = nlohmann::json::array();
+    std::vector<double> times, cpu, rays, cells, hits;
+    auto write_stats = [&](bool interrupted) {
+      if (stats_path.empty()) return;
+      stats["summary"] = {{"frames", times.size()},
+                          {"time_ms", to_json(summarize(times))},
+                          {"cpu_ms", to_json(summarize(cpu))},
+                          {"local_rays_per_pixel", to_json(summarize(rays))},
+                          {"macro_cells_rasterized", to_json(summarize(cells))},
+                          {"pixels_hit", to_json(summarize(hits))}};
+      stats["interrupted"] = interrupted;
+      ve::write_file_atomically(stats_path, stats.dump(1) + "\n");
+    };
+    ve::Progress progress("verender", static_cast<int64_t>(frames.size()));
+    int64_t done = 0;
+    try {
+      for (int f : frames) {
+        ve::check_interrupted();
+        const ve::FrameStats st = renderer.render(path[static_cast<std::size_t>(f)], img);
+        const std::string out = ve::format_frame(output, f);
+        ve::refuse_overwriting_inputs(out, inputs);
+        ve::write_image_u8(out, w, h, 3, img.rgb.data());
+        if (!depth_pattern.empty()) ve::write_image_f32(ve::format_frame(depth_pattern, f), w, h, 1, img.depth.data());
+        if (!ids_pattern.empty()) ve::write_image_u16(ve::format_frame(ids_pattern, f), w, h, 1, img.ids.data());
+        if (!rays_pattern.empty()) {
+          for (std::size_t i = 0; i < img.rays.size(); ++i) {
+            const auto c = ve::heat_color(std::min(1.0, img.rays[i] / 8.0));
+            std::copy(c.begin(), c.end(), heat.begin() + static_cast<std::ptrdiff_t>(3 * i));
+          }
+          ve::write_image_u8(ve::format_frame(rays_pattern, f), w, h, 3, heat.data());
+        }
+        stats["frames"].push_back({{"index", f},
+                                   {"time_ms", st.time_ms},
+                                   {"cpu_ms", st.cpu_ms},
+                                   {"local_rays_per_pixel", st.local_rays_per_pixel},
+                                   {"macro_cells_rasterized", st.macro_cells_rasterized},
+                                   {"pixels_hit", st.pixels_hit},
+                                   {"holes_detected", st.holes_detected},
+                                   {"holes_filled", st.holes_filled}});
+        times.push_back(st.time_ms);
+        cpu.push_back(st.cpu_ms);
+        rays.push_back(st.local_rays_per_pixel);
+        cells.push_back(static_cast<double>(st.macro_cells_rasterized));
+        hits.push_back(static_cast<double>(st.pixels_hit));
+        write_stats(false);
+        progress.update(++done);
+      }
+    } catch (const ve::Interrupted&) {
+      write_stats(true);
+      throw;
+    }
+  });
+}
