@@ -12,6 +12,7 @@
 
 #include <time.h>
 
+#include "est.h"
 #include "field.h"
 #include "raster.h"
 #include "traversal.h"
@@ -53,6 +54,18 @@ struct PixelState {
 
 struct Scratch {
   std::vector<RowSpans> rows;
+  // EST bookkeeping over one macro-cell's pixel rectangle (clipped to the tile).
+  std::vector<uint8_t> face;    // entry face code (axis * 2 + side) + 1, 0 outside the projection
+  std::vector<uint8_t> status;  // PixelVisit
+  std::vector<int> queue;
+  struct Rect {
+    double x0, y0, x1, y1;
+  };
+  std::vector<Rect> critical;
+  std::vector<uint8_t> foot;
+  std::vector<float> lattice;  // screen positions of a macro-cell's lattice points
+  int gx0 = 0, gy0 = 0, gw = 0, gh = 0;
+  int64_t holes_detected = 0, holes_filled = 0;
   std::vector<uint64_t> bits;  // for entries computed without being stored
   int64_t local_rays = 0, macro_cells = 0;
 };
@@ -248,6 +261,7 @@ struct Engine {
     int index;
     const uint64_t* bits;
   };
+  enum class Visit { NotNeeded, Hit, Blank };
 
   // Returns true when the ray hit anything in this box.
   bool local_ray(int px, const Ray<float>& ray, const Vec3& dir_world, const IBox& box, int32_t start[3],
@@ -346,10 +360,10 @@ struct Engine {
     ++sc.macro_cells;
     const RasterResult rr = rasterize_box(F.proj, F.eye_index, blo, bhi, rect, 1e-3, sc.rows);
     if (rr == RasterResult::Empty) return;
-    auto cast = [&](int x, int y, int face_axis, int face_side) {
+    auto cast = [&](int x, int y, int face_axis, int face_side) -> Visit {
       const int px = y * F.width + x;
       PixelState& p = R.pixels[static_cast<std::size_t>(px)];
-      if (p.terminated || (p.done & mask) == mask) return;
+      if (p.terminated || (p.done & mask) == mask) return Visit::NotNeeded;
       Vec3 dw;
       const Ray<float> ray = pixel_ray(x, y, dw);
       float t_entry = 0;
@@ -362,22 +376,287 @@ struct Engine {
         ok = t_entry >= 0 && start_cell(ray, box, t_entry, face_axis, start);
       }
       if (!ok) {  // inside the box, across the eye plane, or the margin put the pixel on the wrong face
-        if (!box_entry(ray, box, t_entry, axis)) return;
-        if (!start_cell(ray, box, t_entry, axis, start)) return;
+        if (!box_entry(ray, box, t_entry, axis)) return Visit::NotNeeded;
+        if (!start_cell(ray, box, t_entry, axis, start)) return Visit::NotNeeded;
       }
       ++sc.local_rays;
       ++out.rays[static_cast<std::size_t>(px)];
-      local_ray(px, ray, dw, box, start, m, act, nact);
+      const bool hit = local_ray(px, ray, dw, box, start, m, act, nact);
       if (p.terminated) open.fetch_sub(1, std::memory_order_relaxed);
+      return hit ? Visit::Hit : Visit::Blank;
     };
     if (rr == RasterResult::Fallback) {
       for (int y = rect.y0; y < rect.y1; ++y)
         for (int x = rect.x0; x < rect.x1; ++x) cast(x, y, -1, 0);
       return;
     }
+    build_grid(rect, sc);
+    if (R.options.footprint) cull_to_footprint(m, box, act, nact, sc);
+    ScanOrder order = ScanOrder::LeftToRight;
+    const bool est = R.options.est && est_setup(m, box, act, nact, sc, order);
+    scan_grid(est, order, sc, cast);
+  }
+
+  // The projection as a small grid of entry-face codes over its bounding rows and columns within the tile.
+  void build_grid(const PixelRect& rect, Scratch& sc) {
+    int gx0 = rect.x1, gx1 = rect.x0;
+    const int gy0 = sc.rows.front().y, gy1 = sc.rows.back().y + 1;
+    for (const RowSpans& row : sc.rows) {
+      gx0 = std::min(gx0, row.spans[0].x_begin);
+      gx1 = std::max(gx1, row.spans[row.count - 1].x_end);
+    }
+    sc.gx0 = gx0;
+    sc.gy0 = gy0;
+    sc.gw = gx1 - gx0;
+    sc.gh = gy1 - gy0;
+    const std::size_t cells_needed = static_cast<std::size_t>(sc.gw) * static_cast<std::size_t>(sc.gh);
+    sc.face.assign(cells_needed, 0);
+    sc.status.assign(cells_needed, 0);
     for (const RowSpans& row : sc.rows)
-      for (int s = 0; s < row.count; ++s)
-        for (int x = row.spans[s].x_begin; x < row.spans[s].x_end; ++x) cast(x, row.y, row.spans[s].axis, row.spans[s].side);
+      for (int k = 0; k < row.count; ++k)
+        for (int x = row.spans[k].x_begin; x < row.spans[k].x_end; ++x)
+          sc.face[static_cast<std::size_t>((row.y - gy0) * sc.gw + (x - gx0))] =
+              static_cast<uint8_t>(row.spans[k].axis * 2 + row.spans[k].side + 1);
+  }
+
+  // A local ray can only hit the surface inside a surface cell, so pixels outside the projections of all surface
+  // cells of the macro-cell need no local ray there. Exact, unlike EST: each cell's projection is bounded by the
+  // rectangle around its 8 projected corners (lattice points projected once per macro-cell).
+  void cull_to_footprint(const Int3& m, const IBox& box, const ActiveSurface* act, int nact, Scratch& sc) {
+    const int lx = box.hi[0] - box.lo[0] + 1, ly = box.hi[1] - box.lo[1] + 1, lz = box.hi[2] - box.lo[2] + 1;
+    sc.lattice.resize(static_cast<std::size_t>(lx * ly * lz) * 2);
+    for (int z = 0; z < lz; ++z)
+      for (int y = 0; y < ly; ++y)
+        for (int x = 0; x < lx; ++x) {
+          const double p[3] = {double(box.lo[0] + x), double(box.lo[1] + y), double(box.lo[2] + z)};
+          double c[3];
+          F.proj.to_camera(p, c);
+          const std::size_t at = static_cast<std::size_t>((z * ly + y) * lx + x) * 2;
+          sc.lattice[at] = static_cast<float>(F.proj.screen_x(c));
+          sc.lattice[at + 1] = static_cast<float>(F.proj.screen_y(c));
+        }
+    sc.foot.assign(sc.face.size(), 0);
+    const int32_t ox = m[0] * n, oy = m[1] * n, oz = m[2] * n;
+    constexpr float margin = 1e-3f;
+    for (int32_t z = box.lo[2]; z < box.hi[2]; ++z)
+      for (int32_t y = box.lo[1]; y < box.hi[1]; ++y)
+        for (int32_t x = box.lo[0]; x < box.hi[0]; ++x) {
+          const int bit = (x - ox) + n * ((y - oy) + n * (z - oz));
+          bool surface = false;
+          for (int i = 0; i < nact && !surface; ++i) surface = (act[i].bits[bit >> 6] >> (bit & 63)) & 1;
+          if (!surface) continue;
+          float x0 = 1e30f, y0 = 1e30f, x1 = -1e30f, y1 = -1e30f;
+          for (int k = 0; k < 8; ++k) {
+            const int qx = x - box.lo[0] + (k & 1), qy = y - box.lo[1] + ((k >> 1) & 1), qz = z - box.lo[2] + ((k >> 2) & 1);
+            const std::size_t at = static_cast<std::size_t>((qz * ly + qy) * lx + qx) * 2;
+            x0 = std::min(x0, sc.lattice[at]);
+            x1 = std::max(x1, sc.lattice[at]);
+            y0 = std::min(y0, sc.lattice[at + 1]);
+            y1 = std::max(y1, sc.lattice[at + 1]);
+          }
+          const int px0 = std::max(0, static_cast<int>(std::ceil(x0 - 0.5f - margin)) - sc.gx0);
+          const int px1 = std::min(sc.gw - 1, static_cast<int>(std::floor(x1 - 0.5f + margin)) - sc.gx0);
+          const int py0 = std::max(0, static_cast<int>(std::ceil(y0 - 0.5f - margin)) - sc.gy0);
+          const int py1 = std::min(sc.gh - 1, static_cast<int>(std::floor(y1 - 0.5f + margin)) - sc.gy0);
+          for (int py = py0; py <= py1; ++py)
+            std::fill(sc.foot.begin() + py * sc.gw + px0, sc.foot.begin() + py * sc.gw + std::max(px0, px1 + 1), uint8_t{1});
+        }
+    for (std::size_t i = 0; i < sc.face.size(); ++i)
+      if (!sc.foot[i]) sc.face[i] = 0;
+  }
+
+  // ---- early scan line termination (section 5.2; criteria in est.h) ----
+  // Decides the scan order and the critical region of a macro-cell; false when EST must not be used in it.
+  bool est_setup(const Int3& m, const IBox& box, const ActiveSurface* act, int nact, Scratch& sc, ScanOrder& order) {
+    const EstParameters prm;
+    sc.critical.clear();
+    double sum[3] = {0, 0, 0};
+    int count = 0;
+    struct CellNormal {
+      int32_t c[3];
+      double n[3];
+    };
+    CellNormal cells_n[64];
+    int ncells = 0;
+    bool overflow = false;
+    const int32_t ox = m[0] * n, oy = m[1] * n, oz = m[2] * n;
+    const double* w = F.w2i;
+    for (int i = 0; i < nact; ++i) {
+      const SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(act[i].index)];
+      for (int32_t z = box.lo[2]; z < box.hi[2]; ++z)
+        for (int32_t y = box.lo[1]; y < box.hi[1]; ++y)
+          for (int32_t x = box.lo[0]; x < box.hi[0]; ++x) {
+            const int bit = (x - ox) + n * ((y - oy) + n * (z - oz));
+            if (!((act[i].bits[bit >> 6] >> (bit & 63)) & 1)) continue;
+            float c[8], g[3];
+            sampler.corners(s.field(), x, y, z, c);
+            centre_gradient(c, g);
+            double nw[3];
+            for (int b = 0; b < 3; ++b) nw[b] = w[b] * g[0] + w[3 + b] * g[1] + w[6 + b] * g[2];
+            const double len = std::sqrt(nw[0] * nw[0] + nw[1] * nw[1] + nw[2] * nw[2]);
+            if (!(len > 0)) return false;
+            for (int b = 0; b < 3; ++b) nw[b] /= len;
+            // Orient each normal away from the eye so that sheets seen from either side compare alike.
+            const double cc[3] = {x + 0.5, y + 0.5, z + 0.5};
+            double wc[3];
+            F.proj.to_camera(cc, wc);
+            double v[3];
+            for (int b = 0; b < 3; ++b) v[b] = wc[0] * F.cam.r[static_cast<std::size_t>(b)] + wc[1] * F.cam.u[static_cast<std::size_t>(b)] + wc[2] * F.cam.f[static_cast<std::size_t>(b)];
+            const double vl = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+            double ndv = (nw[0] * v[0] + nw[1] * v[1] + nw[2] * v[2]) / vl;
+            if (ndv < 0) {
+              for (double& q : nw) q = -q;
+              ndv = -ndv;
+            }
+            for (int b = 0; b < 3; ++b) sum[b] += nw[b];
+            ++count;
+            if (ncells < 64) {
+              cells_n[ncells++] = {{x, y, z}, {nw[0], nw[1], nw[2]}};
+            } else {
+              overflow = true;
+            }
+            if (ndv < prm.grazing_cos && !add_critical(x, y, z, sc, prm)) return false;
+          }
+    }
+    if (count == 0) return false;
+    const double sl = std::sqrt(sum[0] * sum[0] + sum[1] * sum[1] + sum[2] * sum[2]);
+    if (sl < prm.coherence * count) return false;
+    const double mean[3] = {sum[0] / sl, sum[1] / sl, sum[2] / sl};
+    if (overflow) {
+      // Large macro-cells: check the deviation in a second pass over all surface cells.
+      for (int i = 0; i < nact; ++i) {
+        const SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(act[i].index)];
+        for (int32_t z = box.lo[2]; z < box.hi[2]; ++z)
+          for (int32_t y = box.lo[1]; y < box.hi[1]; ++y)
+            for (int32_t x = box.lo[0]; x < box.hi[0]; ++x) {
+              const int bit = (x - ox) + n * ((y - oy) + n * (z - oz));
+              if (!((act[i].bits[bit >> 6] >> (bit & 63)) & 1)) continue;
+              float c[8], g[3];
+              sampler.corners(s.field(), x, y, z, c);
+              centre_gradient(c, g);
+              double nw[3];
+              for (int b = 0; b < 3; ++b) nw[b] = w[b] * g[0] + w[3 + b] * g[1] + w[6 + b] * g[2];
+              const double len = std::sqrt(nw[0] * nw[0] + nw[1] * nw[1] + nw[2] * nw[2]);
+              const double d = std::abs(nw[0] * mean[0] + nw[1] * mean[1] + nw[2] * mean[2]) / len;
+              if (d < prm.deviation_cos && !add_critical(x, y, z, sc, prm)) return false;
+            }
+      }
+    } else {
+      for (int i = 0; i < ncells; ++i) {
+        const double d = cells_n[i].n[0] * mean[0] + cells_n[i].n[1] * mean[1] + cells_n[i].n[2] * mean[2];
+        if (d < prm.deviation_cos && !add_critical(cells_n[i].c[0], cells_n[i].c[1], cells_n[i].c[2], sc, prm)) return false;
+      }
+    }
+    // The screen direction from the foot of the perpendicular (the direction `mean` from the eye) to the box.
+    const double bc[3] = {0.5 * (box.lo[0] + box.hi[0]), 0.5 * (box.lo[1] + box.hi[1]), 0.5 * (box.lo[2] + box.hi[2])};
+    double cam_box[3];
+    F.proj.to_camera(bc, cam_box);
+    if (cam_box[2] <= 0) return false;
+    const double mr = mean[0] * F.cam.r[0] + mean[1] * F.cam.r[1] + mean[2] * F.cam.r[2];
+    const double mu = mean[0] * F.cam.u[0] + mean[1] * F.cam.u[1] + mean[2] * F.cam.u[2];
+    const double mf = mean[0] * F.cam.f[0] + mean[1] * F.cam.f[1] + mean[2] * F.cam.f[2];
+    double dx, dy;
+    const double bx = F.proj.screen_x(cam_box), by = F.proj.screen_y(cam_box);
+    if (mf > 1e-3) {
+      const double foot[3] = {mr, mu, mf};
+      dx = bx - F.proj.screen_x(foot);
+      dy = by - F.proj.screen_y(foot);
+    } else {  // the foot lies behind the eye: the sheet recedes against its normal's screen direction
+      dx = -mr;
+      dy = mu;
+    }
+    order = scan_order_from(dx, dy);
+    return true;
+  }
+
+  bool add_critical(int32_t x, int32_t y, int32_t z, Scratch& sc, const EstParameters& prm) {
+    if (static_cast<int>(sc.critical.size()) >= prm.max_critical_rects) return false;
+    Scratch::Rect r{1e300, 1e300, -1e300, -1e300};
+    for (int k = 0; k < 8; ++k) {
+      const double p[3] = {double(x + (k & 1)), double(y + ((k >> 1) & 1)), double(z + ((k >> 2) & 1))};
+      double c[3];
+      F.proj.to_camera(p, c);
+      if (c[2] <= 1e-6) return false;
+      const double sx = F.proj.screen_x(c), sy = F.proj.screen_y(c);
+      r.x0 = std::min(r.x0, sx);
+      r.y0 = std::min(r.y0, sy);
+      r.x1 = std::max(r.x1, sx);
+      r.y1 = std::max(r.y1, sy);
+    }
+    // One pixel of slack on every side: a pixel whose centre is near the cell's projection is treated as inside.
+    sc.critical.push_back({r.x0 - 1, r.y0 - 1, r.x1 + 1, r.y1 + 1});
+    return true;
+  }
+
+  // Casts the grid's pixels line by line in `order`; with EST a line stops at a blank pixel outside the critical
+  // region once it has had a hit, and hole recovery then revisits skipped pixels next to hits.
+  template <class Cast>
+  void scan_grid(bool est, ScanOrder order, Scratch& sc, Cast&& cast) {
+    const int gx0 = sc.gx0, gy0 = sc.gy0, gw = sc.gw, gh = sc.gh;
+    auto critical = [&](int x, int y) {
+      const double cx = x + 0.5, cy = y + 0.5;
+      for (const auto& r : sc.critical)
+        if (cx >= r.x0 && cx <= r.x1 && cy >= r.y0 && cy <= r.y1) return true;
+      return false;
+    };
+    enum : uint8_t { kUnseen = 0, kHit = 1, kBlank = 2, kSkipped = 3, kDone = 4 };
+    // A line stops at a blank pixel outside the critical region once it has had a hit: blanks before the first
+    // hit are where the line enters the projection beside the sheet, not past it.
+    bool line_hit = false;
+    auto visit = [&](int x, int y) -> bool {  // false: terminate the scan line here
+      const std::size_t gi = static_cast<std::size_t>((y - gy0) * gw + (x - gx0));
+      const uint8_t f = sc.face[gi];
+      if (!f) return true;
+      const Visit v = cast(x, y, (f - 1) / 2, (f - 1) % 2);
+      sc.status[gi] = v == Visit::Hit ? kHit : v == Visit::Blank ? kBlank : kDone;
+      if (v == Visit::Hit) line_hit = true;
+      return !(est && v == Visit::Blank && (line_hit || !R.options.est_after_hit) && !critical(x, y));
+    };
+    auto skip_rest = [&](int x, int y) {
+      const std::size_t gi = static_cast<std::size_t>((y - gy0) * gw + (x - gx0));
+      if (sc.face[gi] && sc.status[gi] == kUnseen) sc.status[gi] = kSkipped;
+    };
+    const bool rows = order == ScanOrder::LeftToRight || order == ScanOrder::RightToLeft;
+    const bool forward = order == ScanOrder::LeftToRight || order == ScanOrder::TopToBottom;
+    const int lines = rows ? gh : gw, len = rows ? gw : gh;
+    for (int l = 0; l < lines; ++l) {
+      bool stopped = false;
+      line_hit = false;
+      for (int k = 0; k < len; ++k) {
+        const int q = forward ? k : len - 1 - k;
+        const int x = gx0 + (rows ? q : l), y = gy0 + (rows ? l : q);
+        if (stopped) {
+          skip_rest(x, y);
+        } else if (!visit(x, y)) {
+          stopped = true;
+        }
+      }
+    }
+    if (!est || !R.options.hole_fill) return;
+    // Hole recovery: a pixel EST skipped next to one that hit this macro-cell may hide a hit of its own. Casting
+    // such pixels and growing from every recovered hit finds each missed region connected to a hit.
+    sc.queue.clear();
+    for (int i = 0; i < gw * gh; ++i)
+      if (sc.status[static_cast<std::size_t>(i)] == kHit) sc.queue.push_back(i);
+    for (std::size_t qi = 0; qi < sc.queue.size(); ++qi) {
+      const int gi = sc.queue[qi];
+      const int gxl = gi % gw, gyl = gi / gw;
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int nx = gxl + dx, ny = gyl + dy;
+          if (nx < 0 || ny < 0 || nx >= gw || ny >= gh) continue;
+          const std::size_t ni = static_cast<std::size_t>(ny * gw + nx);
+          if (sc.status[ni] != kSkipped) continue;
+          ++sc.holes_detected;
+          const uint8_t f = sc.face[ni];
+          const Visit v = cast(gx0 + nx, gy0 + ny, (f - 1) / 2, (f - 1) % 2);
+          sc.status[ni] = v == Visit::Hit ? kHit : kDone;
+          if (v == Visit::Hit) {
+            ++sc.holes_filled;
+            sc.queue.push_back(static_cast<int>(ni));
+          }
+        }
+    }
   }
 
   // ---- octree traversal per tile, front to back, culled by the tile's frustum (section 5) ----
@@ -560,6 +839,7 @@ void Renderer::Impl::render_tiles(FrameImages& out) {
     Engine<T, L> eng(*this, out);
     Scratch& sc = scratch[static_cast<std::size_t>(ti)];
     sc.local_rays = sc.macro_cells = 0;
+    sc.holes_detected = sc.holes_filled = 0;
     while (true) {
       const int t = next.fetch_add(1);
       if (t >= ntiles) break;
@@ -659,6 +939,8 @@ FrameStats Renderer::Impl::render(const CameraFrame& camera, FrameImages& out) {
   for (const auto& sc : scratch) {
     st.local_rays += sc.local_rays;
     st.macro_cells_rasterized += sc.macro_cells;
+    st.holes_detected += sc.holes_detected;
+    st.holes_filled += sc.holes_filled;
   }
   st.local_rays_per_pixel = static_cast<double>(st.local_rays) / static_cast<double>(np);
   return st;

@@ -26,8 +26,10 @@ struct RenderOptions {
   int threads = 0;       // 0: all hardware threads
   int tile_size = 32;    // pixels; tiles are the unit of parallel work
   bool depth_any = false;  // depth of the first hit of any surface rather than of the first opaque one
+  bool footprint = true;   // rasterize only the projections of surface cells (exact; our addition)
   bool est = false;        // early scan line termination (section 5.2)
   bool hole_fill = false;  // recover pixels EST left wrongly blank
+  bool est_after_hit = true;  // a line stops only at a blank after a hit (false: the paper's first blank)
 };
 
 // Per-frame outputs, allocated once per sequence and reused.

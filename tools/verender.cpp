@@ -62,7 +62,7 @@ int main(int argc, char** argv) {
   ve::add_version(app);
   std::string volume_path, labels_path, octree_path, scene_path, camera_path, size = "512x512", output;
   std::string frames_spec, shard, method = "cell", intersection = "exact", stats_path, depth_pattern, ids_pattern,
-                                  rays_pattern, est = "off", hole_fill = "off";
+                                  rays_pattern, est = "off", hole_fill = "off", footprint = "on", est_rule = "after-hit";
   int threads = 0, tile = 32;
   bool depth_any = false;
   app.add_option("--volume", volume_path, "The scan")->required();
@@ -86,6 +86,11 @@ int main(int argc, char** argv) {
   app.add_option("--ids", ids_pattern, "Object-id images (16-bit PNG; 65535 where nothing is hit)");
   app.add_option("--rays", rays_pattern, "Local rays per pixel as a heat map (0 black .. 8 and more white)");
   app.add_option("--est", est, "Early scan line termination (section 5.2): on | off")->check(CLI::IsMember({"on", "off"}));
+  app.add_option("--footprint", footprint, "Cast local rays only inside the projections of surface cells: on | off")
+      ->check(CLI::IsMember({"on", "off"}));
+  app.add_option("--est-rule", est_rule, "after-hit: a scan line stops at a blank pixel after a hit; first-blank: at "
+                                         "the first blank pixel, as the paper words it")
+      ->check(CLI::IsMember({"after-hit", "first-blank"}));
   app.add_option("--hole-fill", hole_fill, "Recover pixels EST left blank: on | off")->check(CLI::IsMember({"on", "off"}));
   return ve::run_tool(app, argc, argv, [&] {
     int w = 0, h = 0;
@@ -115,6 +120,8 @@ int main(int argc, char** argv) {
     opt.tile_size = tile;
     opt.depth_any = depth_any;
     opt.est = est == "on";
+    opt.footprint = footprint == "on";
+    opt.est_after_hit = est_rule == "after-hit";
     opt.hole_fill = hole_fill == "on";
     ve::Renderer renderer(scan, lp, octree, scene, opt, scene_path);
     ve::FrameImages img;
@@ -127,6 +134,7 @@ int main(int argc, char** argv) {
     stats["intersection"] = intersection;
     stats["size"] = {w, h};
     stats["est"] = opt.est;
+    stats["footprint"] = opt.footprint;
     stats["hole_fill"] = opt.hole_fill;
     stats["frames"] = nlohmann::json::array();
     std::vector<double> times, cpu, rays, cells, hits;

@@ -1,0 +1,41 @@
+// Early scan line termination (paper section 5.2): the per-macro-cell scan direction and critical region.
+//
+// The paper leaves the criterion to a thesis we do not have; this is our design. A macro-cell's iso-surface is
+// treated as one sheet seen from the eye. Rays through the cell's projection that miss the sheet inside the cell
+// pass in front of it, towards where the sheet recedes from the eye; so scan lines run from the side of the
+// projection nearest the foot of the perpendicular from the eye to the sheet, and a line stops at its first blank
+// pixel. A surface cell breaks that picture, and so enters the critical region (where EST is not applied), when
+//   - its representative normal (the gradient of the trilinear interpolant at the cell's centre) is seen at a
+//     grazing angle: there the sheet folds over in screen space and hits can lie beyond a blank pixel, or
+//   - the normal deviates strongly from the cell's mean normal: a second sheet or a tight bend in the cell.
+// A macro-cell whose normals do not agree at all, or with too many critical cells, gets no EST. What the
+// representative normals miss is caught afterwards by hole recovery (renderer.cpp).
+#pragma once
+#include <cmath>
+#include <cstdint>
+
+namespace ve {
+
+struct EstParameters {
+  double grazing_cos = 0.26;      // |n . v| below this (about 75 degrees from the view) makes a cell critical
+  double deviation_cos = 0.5;     // angle to the mean normal above 60 degrees makes a cell critical
+  double coherence = 0.6;         // |sum of unit normals| / count below this: no EST in the macro-cell
+  int max_critical_rects = 24;    // more critical cells than this: no EST in the macro-cell
+};
+
+enum class ScanOrder : uint8_t { LeftToRight, RightToLeft, TopToBottom, BottomToTop };
+
+// The scan order from the screen-space direction in which the sheet recedes (dx right, dy down).
+inline ScanOrder scan_order_from(double dx, double dy) {
+  if (std::abs(dx) >= std::abs(dy)) return dx >= 0 ? ScanOrder::LeftToRight : ScanOrder::RightToLeft;
+  return dy >= 0 ? ScanOrder::TopToBottom : ScanOrder::BottomToTop;
+}
+
+// Index-space gradient of the trilinear interpolant of corners c (x fastest) at the cell's centre.
+inline void centre_gradient(const float c[8], float g[3]) {
+  g[0] = 0.25f * ((c[1] - c[0]) + (c[3] - c[2]) + (c[5] - c[4]) + (c[7] - c[6]));
+  g[1] = 0.25f * ((c[2] - c[0]) + (c[3] - c[1]) + (c[6] - c[4]) + (c[7] - c[5]));
+  g[2] = 0.25f * ((c[4] - c[0]) + (c[5] - c[1]) + (c[6] - c[2]) + (c[7] - c[3]));
+}
+
+}  // namespace ve
