@@ -110,6 +110,31 @@ struct FieldSampler {
       zs[q] = std::clamp<int64_t>(k - 1 + q, 0, size[2] - 1);
     }
     float b[4][4][4];  // [z][y][x]
+    const bool interior = i >= 1 && j >= 1 && k >= 1 && i + 2 < size[0] && j + 2 < size[1] && k + 2 < size[2];
+    if (!o && interior) {
+      // The common case, without clamping: the 32 samples the central differences use, straight from the scan.
+      const T* base = scan + index(i - 1, j - 1, k - 1);
+      for (int z = 0; z < 4; ++z)
+        for (int y = 0; y < 4; ++y) {
+          const bool zy_edge = (z == 0 || z == 3) || (y == 0 || y == 3);
+          const bool zy_corner = (z == 0 || z == 3) && (y == 0 || y == 3);
+          if (zy_corner) continue;
+          const T* row = base + z * sz + y * sy;
+          if (zy_edge) {
+            b[z][y][1] = static_cast<float>(row[1]);
+            b[z][y][2] = static_cast<float>(row[2]);
+          } else {
+            for (int x = 0; x < 4; ++x) b[z][y][x] = static_cast<float>(row[x]);
+          }
+        }
+      for (int c = 0; c < 8; ++c) {
+        const int x = 1 + (c & 1), y = 1 + ((c >> 1) & 1), z = 1 + ((c >> 2) & 1);
+        g[c][0] = 0.5f * (b[z][y][x + 1] - b[z][y][x - 1]);
+        g[c][1] = 0.5f * (b[z][y + 1][x] - b[z][y - 1][x]);
+        g[c][2] = 0.5f * (b[z + 1][y][x] - b[z - 1][y][x]);
+      }
+      return;
+    }
     for (int z = 0; z < 4; ++z)
       for (int y = 0; y < 4; ++y)
         for (int x = 0; x < 4; ++x) {

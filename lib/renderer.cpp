@@ -92,7 +92,9 @@ struct Renderer::Impl {
   std::vector<Scratch> scratch;
   std::vector<std::atomic<int32_t>> tile_open;  // pixels of a tile not yet terminated
   FrameContext frame;
-  std::mutex cache_mutex;
+  // specular * x^shininess on a fine grid of x: the highlight without a pow() per pixel.
+  static constexpr int kLut = 4096;
+  std::vector<float> specular_lut;
 
   Impl(const Volume& s, const Volume* l, const Octree& o, const RenderOptions& opt)
       : scan(s), labels(l), octree(o), options(opt) {}
@@ -105,6 +107,10 @@ struct Renderer::Impl {
 
 void Renderer::Impl::setup_scene(const Scene& sc, const std::string& path) {
   scene = sc;
+  specular_lut.resize(kLut);
+  for (int i = 0; i < kLut; ++i)
+    specular_lut[static_cast<std::size_t>(i)] =
+        sc.light.specular * std::pow(static_cast<float>(i) / (kLut - 1), sc.light.shininess);
   surfaces.clear();
   surfaces.resize(sc.surfaces.size());
   const int n = octree.macro_cell();
@@ -222,7 +228,7 @@ struct Engine {
     if (len > 0) ndl = std::abs((nw[0] * dir_world[0] + nw[1] * dir_world[1] + nw[2] * dir_world[2]) / len);
     const Light& l = R.scene.light;
     const float diffuse = l.ambient + l.diffuse * static_cast<float>(ndl);
-    const float spec = l.specular * std::pow(static_cast<float>(ndl), l.shininess);
+    const float spec = R.specular_lut[static_cast<std::size_t>(std::min(ndl, 1.0) * (Renderer::Impl::kLut - 1) + 0.5)];
     for (int a = 0; a < 3; ++a) rgb[a] = std::min(1.0f, s.color[a] * diffuse + spec);
   }
 
