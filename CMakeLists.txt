@@ -94,6 +94,9 @@ if(VE_BENCHMARKS)
     add_executable(ve_bench ${VE_BENCH_SOURCES})
     target_link_libraries(ve_bench PRIVATE velib benchmark::benchmark benchmark::benchmark_main)
     target_compile_definitions(ve_bench PRIVATE VE_TESTDATA_DIR="${CMAKE_SOURCE_DIR}/testdata")
+    # Drop shared libraries no kernel uses (OpenImageIO's dependencies use instructions valgrind cannot run), so
+    # that `valgrind --tool=callgrind build/bin/ve_bench` counts instructions repeatably.
+    target_link_options(ve_bench PRIVATE -Wl,--as-needed)
     set_target_properties(ve_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
   endif()
 endif()

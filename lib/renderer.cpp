@@ -271,60 +271,67 @@ struct Engine {
 
   // Returns true when the ray hit anything in this box.
   bool local_ray(int px, const Ray<float>& ray, const Vec3& dir_world, const IBox& box, int32_t start[3],
-                 const Int3& m, const ActiveSurface* act, int nact) {
+                 const Int3& m, const ActiveSurface* act, int nact, const uint64_t* combined) {
     PixelState& p = R.pixels[static_cast<std::size_t>(px)];
     bool any_hit = false;
     const int32_t ox = m[0] * n, oy = m[1] * n, oz = m[2] * n;
-    // The surfaces still to be found at this pixel, fixed until a hit changes them.
-    int live[Scene::kMaxSurfaces];
-    int nlive = 0;
-    for (int i = 0; i < nact; ++i)
-      if (!(p.done & (1u << act[i].index))) live[nlive++] = i;
+    // The hot loop only tests the union of the surfaces' cell masks; everything else is out of line.
     walk_cells(ray, box, start, [&](const int32_t* c) {
       const int bit = (c[0] - ox) + n * ((c[1] - oy) + n * (c[2] - oz));
-      struct Hit {
-        float t;
-        int s;
-      } hits[Scene::kMaxSurfaces];
-      int nh = 0;
-      float corners_organ[8];
-      bool have_organ = false, have_interval = false;
-      float t_in = 0, t_out = 0;
-      for (int li = 0; li < nlive; ++li) {
-        const ActiveSurface& as = act[live[li]];
-        if (!((as.bits[bit >> 6] >> (bit & 63)) & 1)) continue;
-        const int si = as.index;
-        SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(si)];
-        if (!have_interval) {
-          cell_interval(ray, c, t_in, t_out);
-          have_interval = true;
-          if (!(t_out > t_in)) return true;
-        }
-        float cc[8];
-        const float* cp = cc;
-        if (!s.tree) {
-          if (!have_organ) sampler.corners(nullptr, c[0], c[1], c[2], corners_organ);
-          have_organ = true;
-          cp = corners_organ;
-        } else {
-          sampler.corners(&s.view, c[0], c[1], c[2], cc);
-        }
-        CellRay<float> cr{{ray.e[0] - c[0], ray.e[1] - c[1], ray.e[2] - c[2]}, {ray.d[0], ray.d[1], ray.d[2]}};
-        const auto t = intersect_cell<float>(cp, s.threshold, cr, t_in, t_out, R.options.intersection);
-        if (t) hits[nh++] = {*t, si};
-      }
-      if (nh == 0) return true;
-      std::sort(hits, hits + nh, [](const Hit& a, const Hit& b) { return a.t < b.t || (a.t == b.t && a.s < b.s); });
-      any_hit = true;
-      for (int h = 0; h < nh; ++h)
-        if (composite(px, R.surfaces[static_cast<std::size_t>(hits[h].s)], hits[h].s, hits[h].t, c, ray, dir_world))
-          return false;
-      nlive = 0;
-      for (int i = 0; i < nact; ++i)
-        if (!(p.done & (1u << act[i].index))) live[nlive++] = i;
-      return nlive > 0;
+      if (!((combined[bit >> 6] >> (bit & 63)) & 1)) return true;
+      return surface_cell(px, p, ray, dir_world, c, bit, act, nact, any_hit);
     });
     return any_hit;
+  }
+
+  // Intersects every live surface of cell c and composites the hits in depth order; false ends the local ray.
+  [[gnu::noinline]] bool surface_cell(int px, PixelState& p, const Ray<float>& ray, const Vec3& dir_world,
+                                      const int32_t* c, int bit, const ActiveSurface* act, int nact, bool& any_hit) {
+    struct Hit {
+      float t;
+      int s;
+    } hits[Scene::kMaxSurfaces];
+    int nh = 0;
+    float corners_organ[8];
+    bool have_organ = false, have_interval = false, live = false;
+    float t_in = 0, t_out = 0;
+    for (int i = 0; i < nact; ++i) {
+      const ActiveSurface& as = act[i];
+      const int si = as.index;
+      if (p.done & (1u << si)) continue;
+      live = true;
+      if (!((as.bits[bit >> 6] >> (bit & 63)) & 1)) continue;
+      SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(si)];
+      if (!have_interval) {
+        cell_interval(ray, c, t_in, t_out);
+        have_interval = true;
+        if (!(t_out > t_in)) return true;
+      }
+      float cc[8];
+      const float* cp = cc;
+      if (!s.tree) {
+        if (!have_organ) sampler.corners(nullptr, c[0], c[1], c[2], corners_organ);
+        have_organ = true;
+        cp = corners_organ;
+      } else {
+        sampler.corners(&s.view, c[0], c[1], c[2], cc);
+      }
+      CellRay<float> cr{{ray.e[0] - c[0], ray.e[1] - c[1], ray.e[2] - c[2]}, {ray.d[0], ray.d[1], ray.d[2]}};
+      const auto t = intersect_cell<float>(cp, s.threshold, cr, t_in, t_out, R.options.intersection);
+      if (t) hits[nh++] = {*t, si};
+    }
+    if (!live) return false;
+    if (nh == 0) return true;
+    for (int i = 1; i < nh; ++i)  // a handful at most: insertion sort by depth, then surface order
+      for (int j = i; j > 0 && (hits[j].t < hits[j - 1].t || (hits[j].t == hits[j - 1].t && hits[j].s < hits[j - 1].s)); --j)
+        std::swap(hits[j], hits[j - 1]);
+    any_hit = true;
+    for (int h = 0; h < nh; ++h)
+      if (composite(px, R.surfaces[static_cast<std::size_t>(hits[h].s)], hits[h].s, hits[h].t, c, ray, dir_world))
+        return false;
+    for (int i = 0; i < nact; ++i)
+      if (!(p.done & (1u << act[i].index))) return true;
+    return false;
   }
 
   // ---- the macro-cell: trim, project, rasterize, cast ----
@@ -333,7 +340,7 @@ struct Engine {
     ActiveSurface act[Scene::kMaxSurfaces];
     CellEntry locals[Scene::kMaxSurfaces];
     const std::size_t words = static_cast<std::size_t>(R.words_per_cell);
-    if (sc.bits.size() < words * Scene::kMaxSurfaces) sc.bits.resize(words * Scene::kMaxSurfaces);
+    if (sc.bits.size() < words * (Scene::kMaxSurfaces + 1)) sc.bits.resize(words * (Scene::kMaxSurfaces + 1));
     int nact = 0;
     uint8_t lo[3] = {255, 255, 255}, hi[3] = {0, 0, 0};
     for (int si = 0; si < static_cast<int>(R.surfaces.size()); ++si) {
@@ -355,6 +362,12 @@ struct Engine {
       ++nact;
     }
     if (nact == 0) return;
+    uint64_t* combined = sc.bits.data() + words * static_cast<std::size_t>(nact);
+    for (std::size_t w = 0; w < words; ++w) {
+      uint64_t u = 0;
+      for (int i = 0; i < nact; ++i) u |= act[i].bits[w];
+      combined[w] = u;
+    }
     IBox box;
     double blo[3], bhi[3];
     for (int a = 0; a < 3; ++a) {
@@ -387,7 +400,7 @@ struct Engine {
       }
       ++sc.local_rays;
       ++out.rays[static_cast<std::size_t>(px)];
-      const bool hit = local_ray(px, ray, dw, box, start, m, act, nact);
+      const bool hit = local_ray(px, ray, dw, box, start, m, act, nact, combined);
       if (p.terminated) open.fetch_sub(1, std::memory_order_relaxed);
       return hit ? Visit::Hit : Visit::Blank;
     };
@@ -936,7 +949,7 @@ FrameStats Renderer::Impl::render(const CameraFrame& camera, FrameImages& out) {
     const PixelState& p = pixels[i];
     for (int c = 0; c < 3; ++c) {
       const float v = p.rgb[c] + (1 - p.alpha) * bg[static_cast<std::size_t>(c)];
-      out.rgb[3 * i + static_cast<std::size_t>(c)] = static_cast<uint8_t>(std::lround(std::clamp(v, 0.f, 1.f) * 255.f));
+      out.rgb[3 * i + static_cast<std::size_t>(c)] = static_cast<uint8_t>(std::clamp(v, 0.f, 1.f) * 255.f + 0.5f);
     }
     if (out.ids[i] != FrameImages::kNoObject) ++st.pixels_hit;
   }

@@ -1,0 +1,50 @@
+// Whole-frame kernels of the renderer on chest-cta from the peers' endoscopic camera: cell-based against
+// conventional casting, one thread (the paper's setting), so that ratios come from one run. The scripted whole-frame
+// benchmark (scripts/bench-frames.sh) covers sequences, scenes and threads.
+#include <benchmark/benchmark.h>
+
+#include "renderer.h"
+#include "scene_data.h"
+
+namespace {
+
+struct Fixture {
+  ve::Volume scan = ve::load_scan(std::string(VE_TESTDATA_DIR) + "/chest-cta/ct.nii.gz");
+  ve::Octree octree = ve::Octree::build(scan, nullptr, {}, 4);
+  ve::CameraFrame camera;
+  Fixture() {
+    // The peers' chest-cta endoscopic camera (millimetres = index x 1.5 mm), in this scan's world coordinates.
+    camera.eye = scan.grid().index_to_world({66.228 / 1.5, 95.33 / 1.5, 216.0 / 1.5});
+    camera.look_at = scan.grid().index_to_world({66.246 / 1.5, 110.906 / 1.5, 181.5 / 1.5});
+    camera.up = scan.grid().index_direction_to_world({0.00021, -0.91141, -0.41149});
+    camera.fov_deg = 70;
+  }
+};
+
+Fixture& fixture() {
+  static Fixture f;
+  return f;
+}
+
+void BM_Frame(benchmark::State& state) {
+  Fixture& f = fixture();
+  ve::Scene scene;
+  ve::Surface wall;
+  wall.threshold = -500;
+  scene.surfaces.push_back(wall);
+  ve::RenderOptions o;
+  o.method = static_cast<ve::Method>(state.range(0));
+  o.threads = 1;
+  o.est = state.range(1) != 0;
+  o.hole_fill = o.est;
+  ve::Renderer r(f.scan, nullptr, f.octree, scene, o);
+  ve::FrameImages img;
+  img.width = img.height = 512;
+  ve::FrameStats st;
+  for (auto _ : state) st = r.render(f.camera, img);
+  state.counters["local_rays_per_pixel"] = st.local_rays_per_pixel;
+  state.SetLabel(o.method == ve::Method::Cell ? (o.est ? "cell+est" : "cell") : "conventional");
+}
+BENCHMARK(BM_Frame)->Args({0, 0})->Args({0, 1})->Args({1, 0})->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
+}  // namespace
