@@ -5,7 +5,7 @@
 #   scripts/flythrough.sh [--demo] [--build DIR] [--output DIR] [--frames N] [--size WxH] [--threads T]
 #
 # --demo: a short sequence (24 frames of 384x384), what `make demo` runs. Outputs in --output (default out/flythrough):
-#   aorta.nrrd, blood-pool.nrrd, scene-labels.nrrd (+ .json names), scene.veoct, path.json, scene.json,
+#   aorta.nrrd, blood-pool.nrrd, scene-labels.nrrd (+ .json names), scene.veoct, path.json, both.json (the scene),
 #   frames/frame_NNNN.png, rays/rays_NNNN.png, stats.json, contact-sheet.png, flythrough.mp4 (with ffmpeg).
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
@@ -34,35 +34,11 @@ mkdir -p "$out"
 step() { printf '== %s\n' "$*" >&2; }
 t0=$(date +%s.%N)
 
-step "segment: aorta by watershed-from-markers, heart and pulmonary arteries by competitive threshold growing"
-"$bin/vesegment" markers --input "$ct" --markers "$data/aorta-markers.json" --keep 1 --output "$out/aorta.nrrd" \
-  --report "$out/aorta-report.json"
-"$bin/vesegment" grow --input "$ct" --start 300 --stop 150 --step 10 --seeds "$data/blood-pool-seed.json" \
-  --output "$out/blood-pool.nrrd" --report "$out/blood-pool-report.json"
-"$bin/vesegment" merge "$out/aorta.nrrd:1" "$out/blood-pool.nrrd:1" --names aorta,blood-pool \
-  --output "$out/scene-labels.nrrd"
-
-step "octree"
-"$bin/vebuild-octree" --volume "$ct" --labels "$out/scene-labels.nrrd" --macro-cell 4 --output "$out/scene.veoct" \
-  --report "$out/octree-report.json"
-
-step "camera path: centre line of the air column from the upper trachea to above the carina"
-"$bin/vepath" --lumen-from-ct "$ct" --air-below -900 --coordinates index --from 46.4,58.8,162 --to 44.4,73.2,123 \
-  --frames "$frames" --output "$out/path.json"
-
-cat > "$out/scene.json" <<'JSON'
-{
-  "surfaces": [
-    {"name": "airway wall", "object": 0, "threshold": -500, "color": [1.0, 0.85, 0.75], "opacity": 0.35},
-    {"name": "aorta", "object": 1, "threshold": 150, "color": [0.85, 0.12, 0.1], "opacity": 1.0},
-    {"name": "heart and pulmonary arteries", "object": 2, "threshold": 150, "color": [0.2, 0.35, 0.9], "opacity": 1.0}
-  ],
-  "background": [0, 0, 0]
-}
-JSON
+step "segment, build the octree, make the camera path (scripts/prepare-scene.sh)"
+"$here/scripts/prepare-scene.sh" chest-cta "$out" "$frames" "$build"
 
 step "render $frames frames of $size"
-"$bin/verender" --volume "$ct" --labels "$out/scene-labels.nrrd" --octree "$out/scene.veoct" --scene "$out/scene.json" \
+"$bin/verender" --volume "$ct" --labels "$out/scene-labels.nrrd" --octree "$out/scene.veoct" --scene "$out/both.json" \
   --camera "$out/path.json" --size "$size" --threads "$threads" --output "$out/frames/frame_%04d.png" \
   --rays "$out/rays/rays_%04d.png" --stats "$out/stats.json"
 

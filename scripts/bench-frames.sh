@@ -1,0 +1,113 @@
+#!/usr/bin/env bash
+# Whole-frame benchmark: 512x512 frames along the trachea fly-throughs of chest-cta and lidc-chest, for the paper's
+# three scenes, cell against conventional casting, 1 and 2 threads; median, min and max frame time and local rays per
+# pixel. With --peers, the peers of ../shared/peers/render run in the same session (about 4 minutes) and their
+# frame times for the same endoscopic cameras, and the cost of a threshold change, are printed beside ours.
+#
+#   scripts/bench-frames.sh [--build DIR] [--output DIR] [--frames N] [--peers]
+#
+# Outputs: OUTPUT/bench-frames.csv and OUTPUT/bench-frames.md (default out/bench-frames). The machine has 2 noisy
+# cores: compare the ratios within one run, and cpu_ms (CPU time of the render threads) beside the wall time.
+set -euo pipefail
+here=$(cd "$(dirname "$0")/.." && pwd)
+build=$here/build
+out=$here/out/bench-frames
+frames=50
+peers=0
+while [[ $# -gt 0 ]]; do
+  case $1 in
+    --build) build=$(cd "$2" && pwd); shift ;;
+    --output) out=$2; shift ;;
+    --frames) frames=$2; shift ;;
+    --peers) peers=1 ;;
+    -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
+    *) echo "bench-frames.sh: unknown option $1" >&2; exit 2 ;;
+  esac
+  shift
+done
+bin=$build/bin
+mkdir -p "$out"
+rows=()
+for data in chest-cta lidc; do
+  dir=$out/$data
+  [[ -f $dir/scene.veoct && -f $dir/path.json ]] || "$here/scripts/prepare-scene.sh" "$data" "$dir" "$frames" "$build"
+  ct=$(ls "$dir"/ct.* | head -1)
+  python3 "$here/scripts/peer_camera.py" "$here/scripts/cameras/$data-endo.json" \
+    "$( [[ $data == lidc ]] && echo 1.40625,1.40625,2.5 || echo 1.5,1.5,1.5 )" "$dir/peer-endo.json" 10 0
+  for scene in surface background both; do
+    for method in cell conventional; do
+      for threads in 1 2; do
+        label=$data/$scene/$method/$threads
+        echo "== $label" >&2
+        "$bin/verender" --volume "$ct" --labels "$dir/scene-labels.nrrd" --octree "$dir/scene.veoct" --scene "$dir/$scene.json" \
+          --camera "$dir/path.json" --size 512x512 --method "$method" --threads "$threads" \
+          --output "$dir/frames/$scene-$method-$threads-%04d.png" --stats "$dir/stats-$scene-$method-$threads.json"
+        rows+=("$label=$dir/stats-$scene-$method-$threads.json")
+      done
+    done
+    label=$data/$scene/cell+est/2
+    "$bin/verender" --volume "$ct" --labels "$dir/scene-labels.nrrd" --octree "$dir/scene.veoct" --scene "$dir/$scene.json" \
+      --camera "$dir/path.json" --size 512x512 --threads 2 --est on --hole-fill on \
+      --output "$dir/frames/$scene-est-%04d.png" --stats "$dir/stats-$scene-est.json"
+    rows+=("$label=$dir/stats-$scene-est.json")
+  done
+  # The peers' endoscopic camera, surface only, for the side-by-side with Embree.
+  for threads in 1 2; do
+    "$bin/verender" --volume "$ct" --labels "$dir/scene-labels.nrrd" --octree "$dir/scene.veoct" --scene "$dir/surface.json" \
+      --camera "$dir/peer-endo.json" --size 512x512 --threads "$threads" --output "$dir/frames/peer-endo-%04d.png" \
+      --depth "$dir/frames/peer-endo-%04d.exr" --stats "$dir/stats-peer-endo-$threads.json"
+    rows+=("$data/peer-endo-camera/cell/$threads=$dir/stats-peer-endo-$threads.json")
+  done
+  # A threshold change: the same octree, a new threshold, one frame; the first frame pays for refilling the caches.
+  python3 - "$dir/surface.json" "$dir/surface-shifted.json" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1])); s["surfaces"][0]["threshold"] += 50
+json.dump(s, open(sys.argv[2], "w"))
+PY
+  start=$(date +%s%N)
+  "$bin/verender" --volume "$ct" --labels "$dir/scene-labels.nrrd" --octree "$dir/scene.veoct" --scene "$dir/surface-shifted.json" \
+    --camera "$dir/peer-endo.json" --frames 0 --size 512x512 --threads 2 --output "$dir/frames/shifted.png" \
+    --stats "$dir/stats-shifted.json"
+  end=$(date +%s%N)
+  echo "$data threshold change: whole process (load, octree check, first frame) $(( (end - start) / 1000000 )) ms" \
+    >> "$out/threshold-change.txt"
+  rows+=("$data/threshold-change-first-frame/cell/2=$dir/stats-shifted.json")
+done
+python3 "$here/scripts/summarize_stats.py" "${rows[@]}" > "$out/bench-frames.csv"
+{
+  echo "# Whole-frame benchmark, $(date -u +%Y-%m-%d), $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), $(nproc) cores"
+  echo
+  echo "Load at the end: $(cut -d' ' -f1-3 /proc/loadavg). 512x512, $frames frames per sequence. Times in ms."
+  echo
+  echo "| data / scene / method / threads | frames | median | min | max | cpu median | local rays per pixel |"
+  echo "|---|---|---|---|---|---|---|"
+  tail -n +2 "$out/bench-frames.csv" | while IFS=, read -r l f med mn mx mean cpu rays holes; do
+    echo "| $l | $f | $med | $mn | $mx | $cpu | $rays |"
+  done
+  echo
+  cat "$out/threshold-change.txt"
+} > "$out/bench-frames.md"
+rm -f "$out/threshold-change.txt"
+
+if [[ $peers == 1 ]]; then
+  work=$(mktemp -d)
+  cp -r "$here/../shared/peers/render" "$work/render"
+  chmod -R u+w "$work/render"
+  (cd "$work/render" && CTA="$here/testdata/chest-cta/ct.nii.gz" LIDC="$here/testdata/lidc-chest/ct.nrrd" ./run.sh) \
+    > "$out/peers.log" 2>&1 || echo "peers run failed, see $out/peers.log" >&2
+  cp "$work/render/results/raw.tsv" "$out/peers-raw.tsv" 2>/dev/null || true
+  python3 - "$out/peers-raw.tsv" >> "$out/bench-frames.md" <<'PY'
+import sys
+rows = [dict(kv.split("=", 1) for kv in line.rstrip("\n").split("\t")) for line in open(sys.argv[1]) if line.strip()]
+print("\n## Peers in the same session (../shared/peers/render)\n")
+print("| peer | data | thr | camera | threads | frame ms median | extraction ms | BVH ms |")
+print("|---|---|---|---|---|---|---|---|")
+fe = {(r["data"], r["thr"], r["threads"]): r.get("extract_ms_med", "") for r in rows if r["peer"] == "vtk-flyingedges3d"}
+for r in rows:
+    if r["peer"].startswith("embree") and r.get("camera", "").endswith("endo"):
+        print("| %s | %s | %s | %s | %s | %s | %s | %s |" % (r["peer"], r["data"], r["thr"], r["camera"], r["threads"],
+              r.get("frame_ms_med"), fe.get((r["data"], r["thr"], r["threads"]), ""), r.get("bvh_total_ms_med")))
+PY
+  rm -rf "$work"
+fi
+cat "$out/bench-frames.md"
