@@ -17,6 +17,9 @@ option(VE_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
 option(VE_BENCHMARKS "Build the Google Benchmark kernels" ON)
 
 add_compile_options(-Wall -Wextra)
+# Link only the shared libraries a binary uses: OpenImageIO pulls in a large dependency tree whose relocation costs
+# every process a noticeable start-up time, and most tests and tools never touch images.
+add_link_options(-Wl,--as-needed)
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
   # GCC 12 reports std::string concatenation as overlapping memcpy at -O2 (GCC bug 105329, a false positive).
   add_compile_options(-Wno-restrict)
@@ -29,7 +32,8 @@ if(VE_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 if(VE_FUZZ)
-  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
+  # UBSan findings must stop the run, or the fuzzer would report them and go on as if nothing happened.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
 

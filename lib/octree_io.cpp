@@ -9,6 +9,7 @@
 #include <limits>
 
 #include "atomic_file.h"
+#include "gzip.h"
 #include "octree.h"
 #include "volume_io.h"
 
@@ -154,6 +155,11 @@ Octree Octree::deserialize(const std::string& bytes, const std::string& path) {
       static_cast<uint32_t>(crc32(0L, reinterpret_cast<const Bytef*>(bytes.data()), static_cast<uInt>(bytes.size() - 4)));
   if (crc != stored_crc) throw InputError(path, "octree file is damaged (checksum mismatch)");
   if (raw_size > ReadOptions::default_memory_limit()) throw InputError(path, "octree payload larger than the memory limit");
+  // The preamble is covered by the CRC but not checked against the payload; a size that deflate cannot reach from
+  // this many bytes would otherwise allocate up to the memory limit before inflating a single byte.
+  if (raw_size / kMaxDeflateRatio > packed_size + 64)
+    throw InputError(path, "corrupt octree: " + std::to_string(packed_size) + " compressed bytes cannot hold a " +
+                               std::to_string(raw_size) + "-byte payload");
   std::string raw(static_cast<std::size_t>(raw_size), '\0');
   uLongf out_len = static_cast<uLongf>(raw_size);
   if (uncompress(reinterpret_cast<Bytef*>(raw.data()), &out_len, reinterpret_cast<const Bytef*>(bytes.data() + kPreamble),
@@ -216,7 +222,9 @@ Octree Octree::deserialize(const std::string& bytes, const std::string& path) {
     f.outside = r.get<float>();
     if (f.kind == FieldKind::Volume) {
       for (int a = 0; a < 3; ++a)
-        if (fs[a] < 1 || f.box_origin[a] < 0 || f.box_origin[a] + fs[a] > t.grid_.size[a]) r.fail("field box outside the grid");
+        // Compared as a difference: the sum of two hostile int64 values can overflow.
+        if (fs[a] < 1 || f.box_origin[a] < 0 || f.box_origin[a] > t.grid_.size[a] - fs[a])
+          r.fail("field box outside the grid");
       Grid g = t.grid_;
       g.size = fs;
       g.origin = t.grid_.index_to_world({double(f.box_origin[0]), double(f.box_origin[1]), double(f.box_origin[2])});

@@ -129,9 +129,14 @@ set terminal pngcairo size 1100,450 font ",10"
 set output "$out/est-stability.png"
 set multiplot layout 1,2 title "EST on the chest-cta trachea path: cost and error by macro-cell size"
 set xlabel "macro-cell size N"; set ylabel "local rays per pixel"; set key top left; set grid
-plot for [i=0:3] "$out/chart.dat" index i using 1:2 with linespoints title columnheader(1)
+plot "$out/chart.dat" index 0 using 1:2 with linespoints title "EST off", \\
+     "" index 1 using 1:2 with linespoints title "EST, no recovery", \\
+     "" index 2 using 1:2 with linespoints title "EST + recovery", \\
+     "" index 3 using 1:2 with linespoints title "first-blank rule + recovery"
 set ylabel "pixels wrong against EST off (%)"; set logscale y; set yrange [1e-5:*]
-plot for [i=1:3] "$out/chart.dat" index i using 1:(\$3 > 0 ? \$3 : 1e-5) with linespoints title columnheader(1)
+plot "$out/chart.dat" index 1 using 1:(\$3 > 0 ? \$3 : 1e-5) with linespoints title "EST, no recovery", \\
+     "" index 2 using 1:(\$3 > 0 ? \$3 : 1e-5) with linespoints title "EST + recovery", \\
+     "" index 3 using 1:(\$3 > 0 ? \$3 : 1e-5) with linespoints title "first-blank rule + recovery"
 unset multiplot
 EOF2
 fi

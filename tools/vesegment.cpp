@@ -1,0 +1,672 @@
+// vesegment: the preprocessing of the paper's section 4. Objects brighter than their surroundings are grown from a
+// threshold that is lowered until they collide; other objects are cut out by a watershed, from markers where no
+// gradient separates them; artificial iso-surfaces make those renderable; several runs merge into one scene.
+#include <CLI/CLI.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "artificial_field.h"
+#include "atomic_file.h"
+#include "error.h"
+#include "gradient.h"
+#include "label_merge.h"
+#include "markers.h"
+#include "progress.h"
+#include "region_growing.h"
+#include "segmentation_report.h"
+// tool_main.h catches CLI::Success before its subclass CallForHelp; harmless (both exit 0) but g++ 12 warns.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wexceptions"
+#include "tool_main.h"
+#pragma GCC diagnostic pop
+#include "volume_io.h"
+#include "watershed.h"
+
+namespace {
+
+constexpr const char* kDescription = R"(Segments a CT scan into objects that can each be rendered with their own threshold
+(paper section 4). Label volumes are uint8 when the labels fit, else uint16, on the input's grid; the output
+format follows the extension (.nrrd gzip, .nii.gz, .nii, .mha). --report writes JSON: per label its voxels,
+volume in ml and bounding box, plus wall and CPU time and peak memory. Exit codes: 0 done, 1 bad input (the
+message names the file), 2 wrong command line, 130 interrupted. Nothing is written when a run fails.)";
+
+using nlohmann::json;
+
+std::vector<double> parse_triple(const std::string& text, const char* what) {
+  std::vector<double> v;
+  std::stringstream s(text);
+  std::string part;
+  while (std::getline(s, part, ',')) {
+    try {
+      std::size_t used = 0;
+      v.push_back(std::stod(part, &used));
+      if (used != part.size()) throw std::invalid_argument(part);
+    } catch (const std::exception&) {
+      throw ve::UsageError(std::string(what) + ": \"" + text + "\" is not three comma-separated numbers");
+    }
+    if (!std::isfinite(v.back())) throw ve::UsageError(std::string(what) + " must be finite");
+  }
+  if (v.size() != 3) throw ve::UsageError(std::string(what) + ": \"" + text + "\" is not three numbers");
+  return v;
+}
+
+std::vector<uint32_t> parse_label_list(const std::string& text) {
+  std::vector<uint32_t> out;
+  std::stringstream s(text);
+  std::string part;
+  while (std::getline(s, part, ',')) {
+    if (part.empty() || !std::all_of(part.begin(), part.end(), [](unsigned char c) { return std::isdigit(c); }) ||
+        part.size() > 5 || std::stoul(part) < 1 || std::stoul(part) > 65534)
+      throw ve::UsageError("--keep: \"" + part + "\" is no label (integers 1..65534, comma-separated)");
+    out.push_back(static_cast<uint32_t>(std::stoul(part)));
+  }
+  if (out.empty()) throw ve::UsageError("--keep needs at least one label");
+  return out;
+}
+
+json stats_json(const std::vector<ve::LabelStats>& stats, const ve::Grid& grid) {
+  json a = json::array();
+  for (const auto& s : stats) a.push_back(ve::label_json(s, grid));
+  return a;
+}
+
+json grid_json(const ve::Grid& g) {
+  return {{"size", {g.size[0], g.size[1], g.size[2]}},
+          {"spacing_mm", {g.spacing[0], g.spacing[1], g.spacing[2]}},
+          {"origin_mm", {g.origin[0], g.origin[1], g.origin[2]}},
+          {"direction", g.direction}};
+}
+
+void finish(const std::string& report_path, json report, const ve::RunClock& clock) {
+  if (report_path.empty()) return;
+  report["resources"] = clock.json();
+  ve::write_report(report_path, report);
+}
+
+// Every output's path is checked against every input before any work, so a mistake costs nothing.
+void check_outputs(const std::vector<std::string>& outputs, const std::vector<std::string>& inputs) {
+  for (const auto& o : outputs)
+    if (!o.empty()) ve::refuse_overwriting_inputs(o, inputs);
+  for (std::size_t a = 0; a < outputs.size(); ++a)
+    for (std::size_t b = a + 1; b < outputs.size(); ++b)
+      if (!outputs[a].empty() && outputs[a] == outputs[b])
+        throw ve::UsageError(outputs[a] + ": given as two different outputs");
+}
+
+// Phases of a run as progress on a terminal (silent otherwise).
+struct Phases {
+  ve::Progress progress;
+  int done = 0;
+  Phases(const std::string& name, int total) : progress(name, total) {}
+  void next() { progress.update(++done); }
+};
+
+// --- grow -------------------------------------------------------------------------------------------------------
+
+struct GrowArgs {
+  std::string input, output, report, seeds;
+  double start = 0, stop = 0, step = 0;
+  int objects = 0;
+  int64_t min_voxels = 1;
+  int connectivity = 6;
+};
+
+void run_grow(const GrowArgs& a) {
+  ve::RunClock clock;
+  check_outputs({a.output, a.report}, {a.input, a.seeds});
+  ve::GrowOptions o;
+  o.start = a.start;
+  o.stop = a.stop;
+  o.step = a.step;
+  o.objects = a.objects;
+  o.min_voxels = a.min_voxels;
+  o.connectivity = a.connectivity;
+  if (a.seeds.empty() && a.objects < 1) throw ve::UsageError("grow needs --objects N or --seeds");
+  // Checked before reading the scan, so a wrong command line fails at once.
+  if (a.start < a.stop)
+    throw ve::UsageError("thresholds in the wrong order: --start " + std::to_string(a.start) +
+                         " is below --stop " + std::to_string(a.stop) + " (growth lowers the threshold)");
+  Phases ph("vesegment grow", 3);
+  const ve::Volume ct = ve::read_volume(a.input);
+  ph.next();
+  ve::MarkerSet seeds;
+  if (!a.seeds.empty()) {
+    seeds = ve::read_markers(a.seeds);
+    for (std::size_t s = 0; s < seeds.markers.size(); ++s) o.seeds.push_back(ve::marker_voxel(seeds, s, ct.grid()));
+  }
+  ve::GrowResult r;
+  try {
+    r = ve::grow_regions(ct, o, a.input);
+  } catch (const ve::InputError& e) {
+    // A seed below the threshold is the seed file's fault; say so.
+    if (!a.seeds.empty() && e.problem().rfind("seed", 0) == 0) throw ve::InputError(a.seeds, e.problem());
+    throw;
+  }
+  ph.next();
+  const ve::Volume labels = ve::label_volume(r.labels, ct.grid());
+  ve::write_volume(labels, a.output);
+  ph.next();
+
+  json objects = json::array();
+  const auto stats = ve::label_statistics(r.labels, ct.grid());
+  for (const auto& ob : r.objects) {
+    json j;
+    for (const auto& s : stats)
+      if (s.label == ob.label) j = ve::label_json(s, ct.grid());
+    if (j.is_null()) j = {{"label", ob.label}, {"voxels", 0}};
+    j["start_voxels"] = ob.start_voxels;
+    j["last_growth_threshold"] = ob.last_growth;
+    // Why it stopped: still growing at --stop, or it met another object, or no voxel above the levels was left
+    // beside it (its own boundary). The threshold at which it stopped is the lowest level at which it grew.
+    const bool at_stop = r.levels.size() > 1 && ob.last_growth <= r.levels.back();
+    j["stopped_by"] = at_stop ? "stop_level" : ob.stopped_by_contact ? "contact" : "threshold";
+    j["stopped_at_threshold"] = at_stop ? json(nullptr) : json(ob.last_growth);
+    json met = json::array();
+    for (const auto& m : ob.met) met.push_back({{"label", m.label}, {"threshold", m.threshold}});
+    j["met"] = met;
+    if (!ob.seeds.empty()) j["seeds"] = ob.seeds;
+    objects.push_back(j);
+  }
+  finish(a.report,
+         {{"command", "grow"},
+          {"input", a.input},
+          {"output", a.output},
+          {"grid", grid_json(ct.grid())},
+          {"parameters",
+           {{"start", a.start}, {"stop", a.stop}, {"step", a.step}, {"objects", a.objects},
+            {"min_voxels", a.min_voxels}, {"connectivity", a.connectivity}, {"seeds", a.seeds},
+            {"rule", "value >= threshold; lock-step breadth-first layers per level; a voxel reached by several "
+                     "objects in one layer goes to the one with most neighbours in it, on a tie to none"}}},
+          {"levels", r.levels},
+          {"components_at_start", r.components_at_start},
+          {"contested_voxels", r.contested_voxels},
+          {"objects", objects}},
+         clock);
+}
+
+// --- watershed --------------------------------------------------------------------------------------------------
+
+struct WatershedArgs {
+  std::string input, output, report;
+  double sigma_mm = 1.0;
+  double level = 0.05;
+  int connectivity = 6;
+};
+
+void run_watershed(const WatershedArgs& a) {
+  ve::RunClock clock;
+  check_outputs({a.output, a.report}, {a.input});
+  if (!(a.level >= 0 && a.level <= 1)) throw ve::UsageError("--level must lie in [0, 1]");
+  if (!(a.sigma_mm >= 0)) throw ve::UsageError("--sigma-mm must not be negative");
+  Phases ph("vesegment watershed", 4);
+  const ve::Volume ct = ve::read_volume(a.input);
+  ph.next();
+  const ve::QuantizedGradient g = ve::quantized_gradient(ct, a.sigma_mm);
+  ph.next();
+  // ITK's Level: a fraction of the gradient's range, which the quantization maps onto 0..65535.
+  const auto merge_level = static_cast<uint32_t>(std::lround(a.level * 65535.0));
+  ve::PlainWatershed w = ve::watershed(g.level, ct.grid(), merge_level, a.connectivity);
+  ph.next();
+  if (w.basins > 65535)
+    throw ve::UsageError(std::to_string(w.basins) + " basins do not fit a uint16 label volume: raise --level");
+  const ve::Volume labels = ve::label_volume(w.labels, ct.grid(), w.basins);
+  w.labels.clear();
+  w.labels.shrink_to_fit();
+  ve::write_volume(labels, a.output);
+  ph.next();
+  finish(a.report,
+         {{"command", "watershed"},
+          {"input", a.input},
+          {"output", a.output},
+          {"grid", grid_json(ct.grid())},
+          {"parameters", {{"sigma_mm", a.sigma_mm}, {"level", a.level}, {"connectivity", a.connectivity}}},
+          {"gradient_max", g.max_gradient},
+          {"merge_depth", static_cast<double>(merge_level) / g.scale},
+          {"regional_minima", w.minima},
+          {"basins", w.basins},
+          {"objects", stats_json(ve::label_statistics(labels), ct.grid())}},
+         clock);
+}
+
+// --- markers ----------------------------------------------------------------------------------------------------
+
+struct MarkersArgs {
+  std::string input, markers, output, report, keep;
+  double sigma_mm = 1.0;
+  int connectivity = 6;
+};
+
+void run_markers(const MarkersArgs& a) {
+  ve::RunClock clock;
+  check_outputs({a.output, a.report}, {a.input, a.markers});
+  if (!(a.sigma_mm >= 0)) throw ve::UsageError("--sigma-mm must not be negative");
+  const std::vector<uint32_t> keep = a.keep.empty() ? std::vector<uint32_t>{} : parse_label_list(a.keep);
+  Phases ph("vesegment markers", 4);
+  const ve::Volume ct = ve::read_volume(a.input);
+  ph.next();
+  ve::PaintedMarkers painted;
+  std::size_t marker_count = 0;
+  if (ve::is_volume_path(a.markers)) {
+    painted = ve::markers_from_volume(ve::read_volume(a.markers), ct.grid(), a.markers);
+  } else {
+    const ve::MarkerSet set = ve::read_markers(a.markers);
+    marker_count = set.markers.size();
+    painted = ve::paint_markers(set, ct.grid());
+  }
+  for (uint32_t k : keep)
+    if (!std::binary_search(painted.present.begin(), painted.present.end(), k)) {
+      std::string have;
+      for (uint32_t p : painted.present) have += (have.empty() ? "" : ", ") + std::to_string(p);
+      throw ve::InputError(a.markers, "--keep names label " + std::to_string(k) +
+                                          ", which no marker has (labels: " + have + ")");
+    }
+  if (painted.present.size() < 2)
+    std::fprintf(stderr, "vesegment: warning: %s has only one label: every voxel will get it\n", a.markers.c_str());
+  std::vector<uint16_t> labels = std::move(painted.labels);
+  {
+    const ve::QuantizedGradient g = ve::quantized_gradient(ct, a.sigma_mm);
+    ph.next();
+    ve::watershed_from_markers(g.level, ct.grid(), labels, a.connectivity);
+  }
+  ph.next();
+  if (!keep.empty()) {
+    std::vector<char> wanted(65536, 0);
+    for (uint32_t k : keep) wanted[k] = 1;
+    for (auto& l : labels)
+      if (!wanted[l]) l = 0;
+  }
+  const auto stats = ve::label_statistics(labels, ct.grid());
+  if (stats.empty()) throw ve::InputError(a.markers, "the segmentation is empty");
+  ve::write_volume(ve::label_volume(labels, ct.grid()), a.output);
+  ph.next();
+  json present = json::array();
+  for (uint32_t p : painted.present) present.push_back(p);
+  finish(a.report,
+         {{"command", "markers"},
+          {"input", a.input},
+          {"markers", a.markers},
+          {"output", a.output},
+          {"grid", grid_json(ct.grid())},
+          {"parameters", {{"sigma_mm", a.sigma_mm}, {"connectivity", a.connectivity}, {"keep", keep}}},
+          {"marker_count", marker_count},
+          {"marker_labels", present},
+          {"marker_conflict_voxels", painted.conflicts},
+          {"objects", stats_json(stats, ct.grid())}},
+         clock);
+}
+
+// --- merge ------------------------------------------------------------------------------------------------------
+
+struct MergeArgs {
+  std::vector<std::string> sources;
+  std::string output, names, report;
+};
+
+void run_merge(const MergeArgs& a) {
+  ve::RunClock clock;
+  std::vector<ve::MergeSource> sources;
+  std::vector<std::string> inputs;
+  for (const auto& s : a.sources) {
+    sources.push_back(ve::parse_merge_source(s));
+    inputs.push_back(sources.back().path);
+  }
+  std::vector<std::string> names;
+  if (!a.names.empty()) {
+    std::stringstream s(a.names);
+    std::string part;
+    while (std::getline(s, part, ',')) names.push_back(part);
+    if (a.names.back() == ',') names.push_back("");
+    for (const auto& n : names)
+      if (n.empty()) throw ve::UsageError("--names: an empty name");
+  }
+  const std::string side = ve::names_side_file(a.output);
+  check_outputs({a.output, side, a.report}, inputs);
+  std::vector<ve::Volume> volumes;
+  volumes.reserve(sources.size());
+  for (const auto& s : sources) volumes.push_back(ve::read_volume(s.path));
+  std::vector<const ve::Volume*> ptrs;
+  for (const auto& v : volumes) ptrs.push_back(&v);
+  const ve::MergeResult r = ve::merge_labels(sources, ptrs, names);
+  ve::write_volume(r.labels, a.output);
+  ve::write_file_atomically(side, ve::merge_names_json(r).dump(2) + "\n");
+  json rep = ve::merge_names_json(r);
+  rep["command"] = "merge";
+  rep["output"] = a.output;
+  rep["names_file"] = side;
+  rep["objects"] = stats_json(ve::label_statistics(r.labels), r.labels.grid());
+  finish(a.report, rep, clock);
+}
+
+// --- field ------------------------------------------------------------------------------------------------------
+
+struct FieldArgs {
+  std::string input, labels, output, report, method = "sdf";
+  uint32_t label = 1;
+  double offset = 300;
+  ve::SdfOptions sdf;
+};
+
+void run_field(const FieldArgs& a) {
+  ve::RunClock clock;
+  check_outputs({a.output, a.report}, {a.input, a.labels});
+  const ve::Volume ct = ve::read_volume(a.input);
+  const ve::Volume labels = ve::read_volume(a.labels);
+  if (!labels.grid().same_geometry(ct.grid()))
+    throw ve::InputError(a.labels, "lies on another grid (" + labels.grid().describe() + ") than " + a.input + " (" +
+                                       ct.grid().describe() + ")");
+  if (is_float(labels.type())) throw ve::InputError(a.labels, "is no label volume: its voxels are float");
+  const auto stats = ve::label_statistics(labels);
+  const auto it = std::find_if(stats.begin(), stats.end(), [&](const auto& s) { return s.label == a.label; });
+  if (it == stats.end()) {
+    std::string have;
+    for (const auto& s : stats) have += (have.empty() ? "" : ", ") + std::to_string(s.label);
+    throw ve::InputError(a.labels, "holds no voxel with label " + std::to_string(a.label) +
+                                       (have.empty() ? " (it is empty)" : " (labels: " + have + ")"));
+  }
+  json rep = {{"command", "field"}, {"input", a.input}, {"labels", a.labels}, {"label", a.label},
+              {"method", a.method}, {"output", a.output}, {"object", ve::label_json(*it, ct.grid())},
+              {"convention", "inside = value above the threshold"}};
+  if (a.method == "lift") {
+    int64_t clamped = 0;
+    const ve::Volume f = ve::lift_field(ct, labels, a.label, a.offset, &clamped);
+    ve::write_volume(f, a.output);
+    rep["offset"] = a.offset;
+    rep["clamped_voxels"] = clamped;
+    rep["scene_field"] = {{"label", a.label}, {"field", "lifted"}, {"offset", a.offset}};
+  } else if (a.method == "sdf") {
+    const ve::SdfField f = ve::sdf_field(labels, a.label, a.sdf, a.labels);
+    ve::write_volume(f.field, a.output);
+    rep["slope_per_mm"] = a.sdf.slope;
+    rep["true_boundary_threshold"] = a.sdf.iso;
+    rep["threshold_range_volume_within_5pct"] = f.threshold_range_5pct;
+    rep["surface_offset_mm_per_unit"] = 1.0 / a.sdf.slope;
+    rep["equivalent_radius_mm"] = f.equivalent_radius_mm;
+    rep["calibration_mm"] = f.calibration_mm;
+    rep["box_origin_index"] = f.box_origin;
+    rep["box_size"] = f.field.grid().size;
+    rep["outside_value"] = f.outside;
+    rep["scene_field"] = {{"label", a.label}, {"field", "volume"}, {"file", a.output}};
+  } else {
+    throw ve::UsageError("--method must be lift or sdf");
+  }
+  finish(a.report, rep, clock);
+}
+
+// --- synth: a synthetic lesion and noise, for tests and the stability study -----------------------------------
+
+struct SynthArgs {
+  std::string input, output, truth, sphere, report;
+  bool world = false;
+  double radius_mm = 8, hu = 60, sphere_noise = 0, noise = 0;
+  uint64_t seed = 1;
+};
+
+void run_synth(const SynthArgs& a) {
+  ve::RunClock clock;
+  check_outputs({a.output, a.truth, a.report}, {a.input});
+  if (a.sphere.empty() && !a.truth.empty()) throw ve::UsageError("--truth needs --sphere");
+  if (a.radius_mm <= 0 || a.sphere_noise < 0 || a.noise < 0)
+    throw ve::UsageError("--radius-mm must be positive and noise levels not negative");
+  const ve::Volume ct = ve::read_volume(a.input);
+  const ve::Grid& g = ct.grid();
+  ve::Volume out(g, ve::is_float(ct.type()) ? ct.type() : ve::ScalarType::Float32);
+  const int64_t n = g.voxel_count();
+  for (int64_t i = 0; i < n; ++i) out.set_value(i, ct.value(i));
+  std::mt19937_64 rng(a.seed);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  ve::Volume truth(g, ve::ScalarType::UInt8);
+  json rep = {{"command", "synth"}, {"input", a.input}, {"output", a.output}};
+  if (!a.sphere.empty()) {
+    const auto p = parse_triple(a.sphere, "--sphere");
+    const ve::Vec3 c = a.world ? g.world_to_index({p[0], p[1], p[2]}) : ve::Vec3{p[0], p[1], p[2]};
+    if (!g.contains_index(c)) throw ve::UsageError("--sphere centre lies outside the volume");
+    const ve::Mat3 m = g.index_to_world_linear();
+    auto dist = [&](double di, double dj, double dk) {
+      double s = 0;
+      for (int r = 0; r < 3; ++r) {
+        const double w = m[r * 3] * di + m[r * 3 + 1] * dj + m[r * 3 + 2] * dk;
+        s += w * w;
+      }
+      return std::sqrt(s);
+    };
+    int64_t lo[3], hi[3];
+    for (int ax = 0; ax < 3; ++ax) {
+      const double reach = a.radius_mm / g.spacing[ax] + 2;
+      lo[ax] = std::max<int64_t>(0, static_cast<int64_t>(std::floor(c[ax] - reach)));
+      hi[ax] = std::min<int64_t>(g.size[ax] - 1, static_cast<int64_t>(std::ceil(c[ax] + reach)));
+    }
+    // Partial volume from 4x4x4 sub-samples, so the sphere has a realistic blurred edge; the truth is the set of
+    // voxels at least half covered.
+    int64_t voxels = 0;
+    for (int64_t k = lo[2]; k <= hi[2]; ++k)
+      for (int64_t j = lo[1]; j <= hi[1]; ++j)
+        for (int64_t i = lo[0]; i <= hi[0]; ++i) {
+          int covered = 0;
+          for (int s = 0; s < 64; ++s) {
+            const double di = i + ((s & 3) + 0.5) / 4 - 0.5 - c[0], dj = j + (((s >> 2) & 3) + 0.5) / 4 - 0.5 - c[1],
+                         dk = k + ((s >> 4) + 0.5) / 4 - 0.5 - c[2];
+            covered += dist(di, dj, dk) <= a.radius_mm;
+          }
+          if (covered == 0) continue;
+          const double f = covered / 64.0;
+          const int64_t v = g.linear_index(i, j, k);
+          const double lesion = a.hu + a.sphere_noise * gauss(rng);
+          out.set_value(v, (1 - f) * out.value(v) + f * lesion);
+          if (covered >= 32) {
+            truth.set_value(v, 1);
+            ++voxels;
+          }
+        }
+    rep["sphere"] = {{"centre_index", {c[0], c[1], c[2]}}, {"radius_mm", a.radius_mm}, {"value", a.hu},
+                     {"noise_sd", a.sphere_noise}, {"truth_voxels", voxels}};
+  }
+  if (a.noise > 0)
+    for (int64_t i = 0; i < n; ++i) out.set_value(i, out.value(i) + a.noise * gauss(rng));
+  rep["noise_sd"] = a.noise;
+  // Back to the scan's own type when it is an integer one (rounded, clamped), so tools see the same kind of data.
+  const ve::Volume written = ve::is_float(ct.type()) ? out : out.converted(ct.type());
+  ve::write_volume(written, a.output);
+  if (!a.truth.empty()) ve::write_volume(truth, a.truth);
+  finish(a.report, rep, clock);
+}
+
+// --- sweep: iso-surface measures of a field, for the artificial-field chart -------------------------------------
+
+struct SweepArgs {
+  std::string field, centre, output;
+  bool world = false;
+  double from = 0, to = 0, max_radius_mm = 20;
+  int steps = 21, directions = 2000;
+};
+
+void run_sweep(const SweepArgs& a) {
+  check_outputs({a.output}, {a.field});
+  if (a.steps < 1 || a.steps > 10000) throw ve::UsageError("--steps must be 1..10000");
+  if (a.directions < 10 || a.directions > 1000000) throw ve::UsageError("--directions must be 10..1000000");
+  const ve::Volume f = ve::read_volume(a.field);
+  const auto p = parse_triple(a.centre, "--centre");
+  // Index coordinates are those of the field's own grid unless --world.
+  const ve::Vec3 c = a.world ? ve::Vec3{p[0], p[1], p[2]} : f.grid().index_to_world({p[0], p[1], p[2]});
+  std::vector<double> t;
+  for (int s = 0; s < a.steps; ++s) t.push_back(a.steps == 1 ? a.from : a.from + (a.to - a.from) * s / (a.steps - 1));
+  const auto m = ve::measure_iso_surfaces(f, c, a.max_radius_mm, t, a.directions);
+  std::ostringstream out;
+  out << "# threshold\tvolume_ml\tmean_radius_mm\tnormal_dev_mean_deg\tnormal_dev_p95_deg\tescaped_rays\n";
+  for (const auto& r : m)
+    out << r.threshold << "\t" << r.volume_ml << "\t" << r.mean_radius_mm << "\t" << r.normal_deviation_mean_deg
+        << "\t" << r.normal_deviation_p95_deg << "\t" << r.escaped << "\n";
+  if (a.output.empty() || a.output == "-")
+    std::cout << out.str();
+  else
+    ve::write_file_atomically(a.output, out.str());
+}
+
+// --- dice -------------------------------------------------------------------------------------------------------
+
+void run_dice(const std::string& a_arg, const std::string& b_arg, bool best) {
+  const ve::MergeSource a = ve::parse_merge_source(a_arg), b = ve::parse_merge_source(b_arg);
+  const ve::Volume va = ve::read_volume(a.path), vb = ve::read_volume(b.path);
+  if (!va.grid().same_geometry(vb.grid()))
+    throw ve::InputError(b.path, "lies on another grid (" + vb.grid().describe() + ") than " + a.path);
+  const int64_t n = va.grid().voxel_count();
+  if (best) {
+    // The single label of A that best matches B: e.g. whether any watershed basin is the aorta.
+    if (a.label != 0) throw ve::UsageError("--best takes A without a label");
+    std::vector<int64_t> size, overlap;
+    int64_t nb = 0;
+    for (int64_t i = 0; i < n; ++i) {
+      const auto x = static_cast<int64_t>(va.value(i)), y = static_cast<int64_t>(vb.value(i));
+      if (x < 0) continue;
+      if (static_cast<std::size_t>(x) >= size.size()) {
+        size.resize(static_cast<std::size_t>(x) + 1, 0);
+        overlap.resize(size.size(), 0);
+      }
+      const bool in_b = b.label ? y == b.label : y != 0;
+      ++size[static_cast<std::size_t>(x)];
+      overlap[static_cast<std::size_t>(x)] += in_b;
+      nb += in_b;
+    }
+    double d = 0;
+    std::size_t which = 0;
+    for (std::size_t l = 1; l < size.size(); ++l)
+      if (size[l] > 0 && 2.0 * overlap[l] / static_cast<double>(size[l] + nb) > d) {
+        d = 2.0 * overlap[l] / static_cast<double>(size[l] + nb);
+        which = l;
+      }
+    std::cout << json{{"dice", d}, {"best_label", which}, {"labels", size.empty() ? 0 : size.size() - 1}}.dump()
+              << "\n";
+    return;
+  }
+  int64_t na = 0, nb = 0, both = 0;
+  for (int64_t i = 0; i < n; ++i) {
+    const auto x = static_cast<int64_t>(va.value(i)), y = static_cast<int64_t>(vb.value(i));
+    const bool in_a = a.label ? x == a.label : x != 0, in_b = b.label ? y == b.label : y != 0;
+    na += in_a;
+    nb += in_b;
+    both += in_a && in_b;
+  }
+  const double d = na + nb > 0 ? 2.0 * static_cast<double>(both) / static_cast<double>(na + nb) : 1.0;
+  std::cout << json{{"dice", d}, {"a_voxels", na}, {"b_voxels", nb}, {"overlap_voxels", both}}.dump() << "\n";
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app(kDescription, "vesegment");
+  ve::add_version(app);
+  app.require_subcommand(1);
+
+  GrowArgs ga;
+  auto* grow = app.add_subcommand("grow", "Objects above --start, n biggest kept (or those with seeds), grown as the "
+                                          "threshold falls by --step to --stop until they meet (paper section 4)");
+  grow->add_option("--input", ga.input, "CT volume")->required();
+  grow->add_option("--start", ga.start, "start threshold (value >= start is above)")->required();
+  grow->add_option("--stop", ga.stop, "last, lowest threshold")->required();
+  grow->add_option("--step", ga.step, "threshold decrement per level")->required();
+  grow->add_option("--objects", ga.objects, "keep the N biggest objects at the start threshold");
+  grow->add_option("--min-voxels", ga.min_voxels, "drop objects smaller than this at the start threshold");
+  grow->add_option("--seeds", ga.seeds, "JSON of seed points (markers format): keep the objects containing them");
+  grow->add_option("--connectivity", ga.connectivity, "6 or 26")->check(CLI::IsMember({6, 26}));
+  grow->add_option("--output", ga.output, "label volume (1..N by size)")->required();
+  grow->add_option("--report", ga.report, "JSON report");
+
+  WatershedArgs wa;
+  auto* ws = app.add_subcommand("watershed", "Watershed of the gradient magnitude from its regional minima, basins "
+                                             "shallower than --level merged");
+  ws->add_option("--input", wa.input, "CT volume")->required();
+  ws->add_option("--sigma-mm", wa.sigma_mm, "Gaussian derivative sigma in mm")->required();
+  ws->add_option("--level", wa.level, "merge basins shallower than this fraction of the gradient range (ITK Level)")->capture_default_str();
+  ws->add_option("--connectivity", wa.connectivity, "6 or 26")->check(CLI::IsMember({6, 26}));
+  ws->add_option("--output", wa.output, "label volume (basins 1..N by size)")->required();
+  ws->add_option("--report", wa.report, "JSON report");
+
+  MarkersArgs ma;
+  auto* mk = app.add_subcommand("markers", "Watershed from markers on the gradient magnitude");
+  mk->add_option("--input", ma.input, "CT volume")->required();
+  mk->add_option("--markers", ma.markers,
+                 "markers JSON {\"coordinates\": \"index\"|\"world\", \"markers\": [{\"label\", \"point\", "
+                 "\"radius_mm\"}]} or a marker label volume on the scan's grid")
+      ->required();
+  mk->add_option("--sigma-mm", ma.sigma_mm, "Gaussian derivative sigma in mm")->capture_default_str();
+  mk->add_option("--keep", ma.keep, "keep only these labels, e.g. 1,3");
+  mk->add_option("--connectivity", ma.connectivity, "6 or 26")->check(CLI::IsMember({6, 26}));
+  mk->add_option("--output", ma.output, "label volume")->required();
+  mk->add_option("--report", ma.report, "JSON report");
+
+  MergeArgs ra;
+  auto* mg = app.add_subcommand("merge", "Several label volumes into one scene label volume: source i becomes "
+                                         "label i, earlier sources win overlaps; names go to <output>.json");
+  mg->add_option("sources", ra.sources, "file.nrrd:label (or file.nrrd for every non-zero voxel)")->required();
+  mg->add_option("--output", ra.output, "scene label volume")->required();
+  mg->add_option("--names", ra.names, "comma-separated names, one per source");
+  mg->add_option("--report", ra.report, "JSON report");
+
+  FieldArgs fa;
+  auto* fd = app.add_subcommand("field", "An artificial iso-surface for an object whose boundary is no iso-surface");
+  fd->add_option("--input", fa.input, "CT volume")->required();
+  fd->add_option("--labels", fa.labels, "label volume on the scan's grid")->required();
+  fd->add_option("--label", fa.label, "the object's label")->required();
+  fd->add_option("--method", fa.method, "sdf (default: smoothed signed distance) or lift (the paper's offset)")->capture_default_str()
+      ->check(CLI::IsMember({"lift", "sdf"}));
+  fd->add_option("--offset", fa.offset, "lift: added to the object's voxels")->capture_default_str();
+  fd->add_option("--slope", fa.sdf.slope, "sdf: value units per mm of distance")->capture_default_str();
+  fd->add_option("--iso", fa.sdf.iso, "sdf: the threshold that gives the object's true boundary")->capture_default_str();
+  fd->add_option("--smooth-mm", fa.sdf.smooth_mm, "sdf: Gaussian sigma on the distance field (0 = mean spacing)");
+  fd->add_option("--margin-mm", fa.sdf.margin_mm, "sdf: box margin around the object (0 = automatic)");
+  fd->add_option("--output", fa.output, "lift: full volume; sdf: float sub-volume on the scan's lattice")->required();
+  fd->add_option("--report", fa.report, "JSON report (the threshold conventions)");
+
+  SynthArgs sa;
+  auto* sy = app.add_subcommand("synth", "Evaluation: a copy of a scan with a synthetic spherical lesion and/or noise");
+  sy->add_option("--input", sa.input, "CT volume")->required();
+  sy->add_option("--sphere", sa.sphere, "lesion centre i,j,k (voxel indices; --world for LPS mm)");
+  sy->add_flag("--world", sa.world, "--sphere is in world LPS mm");
+  sy->add_option("--radius-mm", sa.radius_mm, "lesion radius")->capture_default_str();
+  sy->add_option("--hu", sa.hu, "lesion value")->capture_default_str();
+  sy->add_option("--sphere-noise-hu", sa.sphere_noise, "Gaussian noise SD inside the lesion")->capture_default_str();
+  sy->add_option("--noise-hu", sa.noise, "Gaussian noise SD added everywhere")->capture_default_str();
+  sy->add_option("--seed", sa.seed, "random seed")->capture_default_str();
+  sy->add_option("--output", sa.output, "modified scan")->required();
+  sy->add_option("--truth", sa.truth, "uint8 mask of the lesion (voxels at least half covered)");
+  sy->add_option("--report", sa.report, "JSON report");
+
+  SweepArgs wa2;
+  auto* sw = app.add_subcommand("sweep", "Evaluation: enclosed volume and normal deviation of a field's iso-surfaces "
+                                         "seen from a centre, over a range of thresholds (tab-separated table)");
+  sw->add_option("--field", wa2.field, "field volume")->required();
+  sw->add_option("--centre", wa2.centre, "centre i,j,k in the field's own voxel indices (--world: LPS mm)")
+      ->required();
+  sw->add_flag("--world", wa2.world, "--centre is in world LPS mm");
+  sw->add_option("--from", wa2.from, "first threshold")->required();
+  sw->add_option("--to", wa2.to, "last threshold")->required();
+  sw->add_option("--steps", wa2.steps, "number of thresholds")->capture_default_str();
+  sw->add_option("--max-radius-mm", wa2.max_radius_mm, "rays stop here")->capture_default_str();
+  sw->add_option("--directions", wa2.directions, "number of rays")->capture_default_str();
+  sw->add_option("--output", wa2.output, "table file (default: stdout)");
+
+  std::string dice_a, dice_b;
+  auto* dc = app.add_subcommand("dice", "Evaluation: Dice overlap of two labels, printed as JSON");
+  dc->add_option("a", dice_a, "labels.nrrd:k (or labels.nrrd: every non-zero voxel)")->required();
+  dc->add_option("b", dice_b, "reference.nii.gz:k")->required();
+  bool dice_best = false;
+  dc->add_flag("--best", dice_best, "the best-matching single label of A (A given without :k)");
+
+  return ve::run_tool(app, argc, argv, [&] {
+    if (grow->parsed()) run_grow(ga);
+    if (ws->parsed()) run_watershed(wa);
+    if (mk->parsed()) run_markers(ma);
+    if (mg->parsed()) run_merge(ra);
+    if (fd->parsed()) run_field(fa);
+    if (sy->parsed()) run_synth(sa);
+    if (sw->parsed()) run_sweep(wa2);
+    if (dc->parsed()) run_dice(dice_a, dice_b, dice_best);
+  });
+}
