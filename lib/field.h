@@ -100,6 +100,43 @@ struct FieldSampler {
     return g;
   }
 
+  // The central-difference gradient interpolated trilinearly at (fx, fy, fz) in cell (i,j,k). Inside the volume and
+  // on the organ field it reads the scan directly, one axis at a time (lerp along the axis, then bilinear across);
+  // elsewhere it goes through corner_gradients().
+  void interpolated_gradient(const ObjectFieldView* o, int64_t i, int64_t j, int64_t k, float fx, float fy, float fz,
+                             float g[3]) const {
+    const bool interior = i >= 1 && j >= 1 && k >= 1 && i + 2 < size[0] && j + 2 < size[1] && k + 2 < size[2];
+    if (!o && interior) {
+      const T* base = scan + index(i, j, k);
+      const int64_t stride[3] = {1, sy, sz};
+      const float f[3] = {fx, fy, fz};
+      for (int a = 0; a < 3; ++a) {
+        const int b = (a + 1) % 3, c = (a + 2) % 3;  // the two axes across
+        const int64_t sa = stride[a], sb = stride[b], sc = stride[c];
+        float across[4];
+        for (int q = 0; q < 4; ++q) {
+          const T* p = base + (q & 1) * sb + (q >> 1) * sc;
+          const float d0 = static_cast<float>(p[sa]) - static_cast<float>(p[-sa]);
+          const float d1 = static_cast<float>(p[2 * sa]) - static_cast<float>(p[0]);
+          across[q] = 0.5f * (d0 + f[a] * (d1 - d0));
+        }
+        const float lo = across[0] + f[b] * (across[1] - across[0]);
+        const float hi = across[2] + f[b] * (across[3] - across[2]);
+        g[a] = lo + f[c] * (hi - lo);
+      }
+      return;
+    }
+    float gc[8][3];
+    corner_gradients(o, i, j, k, gc);
+    g[0] = g[1] = g[2] = 0;
+    for (int q = 0; q < 8; ++q) {
+      const float w = ((q & 1) ? fx : 1 - fx) * ((q & 2) ? fy : 1 - fy) * ((q & 4) ? fz : 1 - fz);
+      g[0] += w * gc[q][0];
+      g[1] += w * gc[q][1];
+      g[2] += w * gc[q][2];
+    }
+  }
+
   // The central-difference gradient at the 8 corners of cell (i,j,k), from one read of its 4x4x4 neighbourhood
   // (clamped at the border exactly as gradient() does).
   void corner_gradients(const ObjectFieldView* o, int64_t i, int64_t j, int64_t k, float g[8][3]) const {
@@ -151,6 +188,36 @@ struct FieldSampler {
     }
   }
 };
+
+// Which of the cell's 2x2x2 half-cells the trilinear interpolant of corners c (x fastest) can cross the threshold
+// in: bit h for the half-cell at offsets (h & 1, h >> 1 & 1, h >> 2 & 1). Exact, since the interpolant on each
+// half-cell is trilinear with its extremes at the half-cell's corners, whose values are lerps of c.
+inline unsigned straddling_halves(const float c[8], float threshold) {
+  float v[3][3][3];  // [z][y][x] at half-integer steps
+  for (int z = 0; z < 2; ++z)
+    for (int y = 0; y < 2; ++y) {
+      const float a = c[4 * z + 2 * y], b = c[4 * z + 2 * y + 1];
+      v[2 * z][2 * y][0] = a;
+      v[2 * z][2 * y][1] = 0.5f * (a + b);
+      v[2 * z][2 * y][2] = b;
+    }
+  for (int z = 0; z < 3; z += 2)
+    for (int x = 0; x < 3; ++x) v[z][1][x] = 0.5f * (v[z][0][x] + v[z][2][x]);
+  for (int y = 0; y < 3; ++y)
+    for (int x = 0; x < 3; ++x) v[1][y][x] = 0.5f * (v[0][y][x] + v[2][y][x]);
+  unsigned halves = 0;
+  for (int h = 0; h < 8; ++h) {
+    const int hx = h & 1, hy = (h >> 1) & 1, hz = (h >> 2) & 1;
+    float lo = v[hz][hy][hx], hi = lo;
+    for (int k = 1; k < 8; ++k) {
+      const float q = v[hz + ((k >> 2) & 1)][hy + ((k >> 1) & 1)][hx + (k & 1)];
+      lo = std::min(lo, q);
+      hi = std::max(hi, q);
+    }
+    if (lo <= threshold && threshold < hi) halves |= 1u << h;
+  }
+  return halves;
+}
 
 // A cell contains the iso-surface at `threshold` when some corner is inside (> threshold) and some is not.
 inline bool is_surface_cell(const float c[8], float threshold) {

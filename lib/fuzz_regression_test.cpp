@@ -65,7 +65,9 @@ ve::Grid markups_grid() {
   const double c = std::cos(0.2), s = std::sin(0.2);
   return rotated_grid({40, 30, 20}, {0.8, 0.8, 1.5}, {-100.0, 50.0, -20.0}, {1, 0, 0, 0, c, -s, 0, s, c});
 }
-ve::Grid fields_grid() { return rotated_grid({16, 12, 10}, {0.7, 0.7, 1.25}, {-5.0, 8.0, 100.0}, {1, 0, 0, 0, 1, 0, 0, 0, 1}); }
+ve::Grid fields_grid() {
+  return rotated_grid({16, 12, 10}, {0.7, 0.7, 1.25}, {-5.0, 8.0, 100.0}, {1, 0, 0, 0, 1, 0, 0, 0, 1});
+}
 
 class Scratch {
  public:
@@ -119,7 +121,8 @@ const std::map<std::string, Driver>& drivers() {
        }},
       {"camera", [](const fs::path& in, const Scratch&) {
          const ve::Grid g = camera_grid();
-         for (const auto& f : ve::read_camera_path(in.string(), g)) (void)ve::make_pixel_camera(f, 7, 5).direction(3, 2);
+         for (const auto& f : ve::read_camera_path(in.string(), g))
+           (void)ve::make_pixel_camera(f, 7, 5).direction(3, 2);
        }},
       {"markers", [](const fs::path& in, const Scratch&) {
          const ve::Grid g = markers_grid();

@@ -823,6 +823,21 @@ TEST(Compare, LargeImagesAgreeWithASinglePass) {
 }
 
 // idiff's rule for a non-finite mismatch depends on what came before it in scan order, across the split too.
+TEST(Compare, NonFiniteMismatchesInBothHalvesOfALargeImage) {
+  const int w = 700, h = 400;
+  Image a = constant(w, h, 1, 0.5f), b = a;
+  a.at(10, 20, 0) = kNaN;   // upper half: the first mismatch, only makes max_error infinite
+  a.at(10, 300, 0) = kNaN;  // lower half: the second goes through the arithmetic and poisons the sums
+  const auto m = ve::compare_images(a, b, {});
+  EXPECT_TRUE(std::isnan(m.mean_error));
+  // max_error became NaN there, and the next value replaced it (nothing compares <= NaN), as in idiff.
+  EXPECT_EQ(m.max_error_x, 11);
+  EXPECT_EQ(m.max_error_y, 300);
+  // Its relative error, NaN / NaN, is taken as 0 by idiff, so even this pixel does not count as failing.
+  EXPECT_EQ(m.fail_pixels, 0);
+  EXPECT_EQ(m.nonfinite_mismatch_pixels, 2);
+}
+
 // ---------------------------------------------------------------------------------------------------------
 // StoredImage: the samples as stored, seen as exactly the floats read_image gives.
 

@@ -23,23 +23,50 @@ struct Cubic {
   Real operator()(Real s) const { return ((k3 * s + k2) * s + k1) * s + k0; }
 };
 
-// The trilinear interpolant of corners c (x fastest) along the ray from parameter t0, minus iso.
+// The trilinear interpolant of corners c (x fastest) along the ray from parameter t0, minus iso. Built as the
+// interpolation itself, with polynomials in s for weights: four lines along x, two quadratics along y, one cubic
+// along z. About 35 multiply-adds, half of expanding the eight trilinear coefficients, and every step is a lerp, so
+// the rounding stays that of the corner values.
 template <class Real>
 Cubic<Real> cell_cubic(const float c[8], Real iso, const CellRay<Real>& ray, Real t0) {
   const Real x0 = ray.a[0] + t0 * ray.d[0], y0 = ray.a[1] + t0 * ray.d[1], z0 = ray.a[2] + t0 * ray.d[2];
   const Real dx = ray.d[0], dy = ray.d[1], dz = ray.d[2];
-  const Real A = c[0], B = Real(c[1]) - c[0], C = Real(c[2]) - c[0], D = Real(c[4]) - c[0];
-  const Real E = Real(c[3]) - c[1] - c[2] + c[0];           // xy
-  const Real F = Real(c[6]) - c[2] - c[4] + c[0];           // yz
-  const Real G = Real(c[5]) - c[1] - c[4] + c[0];           // xz
-  const Real H = Real(c[7]) - c[3] - c[5] - c[6] + c[1] + c[2] + c[4] - c[0];
+  // Along x: l(s) = l0 + l1 s for the edges (y, z) = (0,0), (1,0), (0,1), (1,1).
+  Real l0[4], l1[4];
+  for (int e = 0; e < 4; ++e) {
+    const Real lo = c[2 * e], diff = Real(c[2 * e + 1]) - lo;
+    l0[e] = lo + diff * x0;
+    l1[e] = diff * dx;
+  }
+  // Along y: q(s) = q0 + q1 s + q2 s^2 for the faces z = 0 and z = 1.
+  Real q[2][3];
+  for (int f = 0; f < 2; ++f) {
+    const Real a0 = l0[2 * f], a1 = l1[2 * f];
+    const Real e0 = l0[2 * f + 1] - a0, e1 = l1[2 * f + 1] - a1;
+    q[f][0] = a0 + e0 * y0;
+    q[f][1] = a1 + e0 * dy + e1 * y0;
+    q[f][2] = e1 * dy;
+  }
+  // Along z: the cubic.
+  const Real f0 = q[1][0] - q[0][0], f1 = q[1][1] - q[0][1], f2 = q[1][2] - q[0][2];
   Cubic<Real> g;
-  g.k0 = A + B * x0 + C * y0 + D * z0 + E * x0 * y0 + F * y0 * z0 + G * x0 * z0 + H * x0 * y0 * z0 - iso;
-  g.k1 = B * dx + C * dy + D * dz + E * (x0 * dy + y0 * dx) + F * (y0 * dz + z0 * dy) + G * (x0 * dz + z0 * dx) +
-         H * (x0 * y0 * dz + x0 * z0 * dy + y0 * z0 * dx);
-  g.k2 = E * dx * dy + F * dy * dz + G * dx * dz + H * (x0 * dy * dz + y0 * dx * dz + z0 * dx * dy);
-  g.k3 = H * dx * dy * dz;
+  g.k0 = q[0][0] + f0 * z0 - iso;
+  g.k1 = q[0][1] + f0 * dz + f1 * z0;
+  g.k2 = q[0][2] + f1 * dz + f2 * z0;
+  g.k3 = f2 * dz;
   return g;
+}
+
+// True when g certainly has no crossing of 0 on [0, len]: its Bernstein coefficients on the interval all lie on one
+// side, and a cubic stays inside the convex hull of its Bernstein control points. Most surface cells a ray passes
+// without hitting the surface end here, before the extrema are sought.
+template <class Real>
+bool no_crossing(const Cubic<Real>& g, Real len, Real g_end) {
+  const Real h = len * Real(1.0 / 3.0);
+  const Real b1 = g.k0 + g.k1 * h;
+  const Real b2 = b1 + (g.k1 + g.k2 * len) * h;
+  if (g.k0 > 0) return b1 > 0 && b2 > 0 && g_end > 0;
+  return b1 <= 0 && b2 <= 0 && g_end <= 0;
 }
 
 // The crossing inside [lo, hi], given that g(lo) and g(hi) differ in inside-ness (g > 0) and g is monotonic there:
@@ -101,6 +128,7 @@ std::optional<Real> intersect_cell(const float c[8], Real iso, const CellRay<Rea
   }
   // Exact: split [0, len] at the extrema of the cubic so that each piece is monotonic, then take the first piece
   // whose ends differ in inside-ness. This also finds a surface entered and left within one cell.
+  if (no_crossing(g, len, g1)) return std::nullopt;
   Real cuts[4] = {0, 0, 0, len};
   int n = 1;
   const Real qa = 3 * g.k3, qb = 2 * g.k2, qc = g.k1;

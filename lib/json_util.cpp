@@ -1,6 +1,7 @@
 #include "json_util.h"
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -35,6 +36,10 @@ nlohmann::json parse_json_text(const std::string& text, const std::string& path)
 }
 
 nlohmann::json read_json_file(const std::string& path) {
+  // Checked before opening: opening a FIFO blocks until a writer comes, and a folder opens but has no size.
+  std::error_code ec;
+  if (std::filesystem::exists(path, ec) && !std::filesystem::is_regular_file(path, ec))
+    throw InputError(path, "not a regular file");
   std::ifstream f(path, std::ios::binary);
   if (!f) throw InputError(path, "cannot open");
   f.seekg(0, std::ios::end);

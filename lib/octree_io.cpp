@@ -5,6 +5,7 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 
@@ -155,8 +156,8 @@ Octree Octree::deserialize(const std::string& bytes, const std::string& path) {
       static_cast<uint32_t>(crc32(0L, reinterpret_cast<const Bytef*>(bytes.data()), static_cast<uInt>(bytes.size() - 4)));
   if (crc != stored_crc) throw InputError(path, "octree file is damaged (checksum mismatch)");
   if (raw_size > ReadOptions::default_memory_limit()) throw InputError(path, "octree payload larger than the memory limit");
-  // The preamble is covered by the CRC but not checked against the payload; a size that deflate cannot reach from
-  // this many bytes would otherwise allocate up to the memory limit before inflating a single byte.
+  // A matching CRC proves the file intact, not its sizes honest: a payload size that deflate cannot reach from this
+  // many bytes would allocate up to the memory limit before a single byte is inflated.
   if (raw_size / kMaxDeflateRatio > packed_size + 64)
     throw InputError(path, "corrupt octree: " + std::to_string(packed_size) + " compressed bytes cannot hold a " +
                                std::to_string(raw_size) + "-byte payload");
@@ -285,6 +286,10 @@ Octree Octree::deserialize(const std::string& bytes, const std::string& path) {
 void Octree::write(const std::string& path) const { write_file_atomically(path, serialize()); }
 
 Octree Octree::read(const std::string& path) {
+  // Checked before opening: opening a FIFO blocks until a writer comes, and a folder opens but has no size.
+  std::error_code ec;
+  if (std::filesystem::exists(path, ec) && !std::filesystem::is_regular_file(path, ec))
+    throw InputError(path, "not a regular file");
   std::ifstream f(path, std::ios::binary);
   if (!f) throw InputError(path, "cannot open");
   f.seekg(0, std::ios::end);

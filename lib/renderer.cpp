@@ -42,6 +42,9 @@ struct SurfaceRuntime {
   std::unique_ptr<std::atomic<uint8_t>[]> state;  // 0 unknown, 1 being written, 2 ready
   std::unique_ptr<CellEntry[]> entries;
   std::unique_ptr<uint64_t[]> bits;
+  // Per surface cell, which half-cells straddle the threshold (straddling_halves); only for macro-cells that have
+  // surface cells, so the cache grows with the surface, not with the volume.
+  std::unique_ptr<std::unique_ptr<uint8_t[]>[]> halves;
   const ObjectFieldView* field() const { return tree ? &view : nullptr; }
 };
 
@@ -52,7 +55,8 @@ struct PixelState {
   uint8_t terminated;
 };
 
-struct Scratch {
+// One per render thread, on cache lines of its own: the counters below change with every local ray.
+struct alignas(64) Scratch {
   std::vector<RowSpans> rows;
   // EST bookkeeping over one macro-cell's pixel rectangle (clipped to the tile).
   std::vector<uint8_t> face;    // entry face code (axis * 2 + side) + 1, 0 outside the projection
@@ -63,11 +67,18 @@ struct Scratch {
   };
   std::vector<Rect> critical;
   std::vector<uint8_t> foot;
-  std::vector<float> lattice;  // screen positions of a macro-cell's lattice points
+  std::vector<float> lattice;  // screen positions of a macro-cell's half-cell lattice points, made on demand
+  std::vector<uint32_t> lattice_stamp;  // == stamp: that lattice point is projected for the current macro-cell
+  uint32_t stamp = 0;
   int gx0 = 0, gy0 = 0, gw = 0, gh = 0;
   int64_t holes_detected = 0, holes_filled = 0;
   std::vector<uint64_t> bits;  // for entries computed without being stored
+  std::vector<uint8_t> halves;
+  std::vector<Ray<float>> rays;  // the current tile's pixel rays
+  PixelRect ray_rect{0, 0, 0, 0};
   int64_t local_rays = 0, macro_cells = 0;
+  // Pixels of the current tile not yet terminated; only this thread touches it.
+  int32_t tile_open = 0;
 };
 
 struct FrameContext {
@@ -75,6 +86,7 @@ struct FrameContext {
   Projection proj;
   double eye_index[3];
   double w2i[9];  // world direction -> index direction
+  float w2i_f[9];
   int width = 0, height = 0;
 };
 
@@ -90,7 +102,6 @@ struct Renderer::Impl {
   int words_per_cell = 1;
   std::vector<PixelState> pixels;
   std::vector<Scratch> scratch;
-  std::vector<std::atomic<int32_t>> tile_open;  // pixels of a tile not yet terminated
   FrameContext frame;
   // specular * x^shininess on a fine grid of x: the highlight without a pow() per pixel.
   static constexpr int kLut = 4096;
@@ -139,6 +150,7 @@ void Renderer::Impl::setup_scene(const Scene& sc, const std::string& path) {
     r.state.reset(new std::atomic<uint8_t>[r.slots]());
     r.entries.reset(new CellEntry[r.slots]);
     r.bits.reset(new uint64_t[r.slots * static_cast<std::size_t>(words_per_cell)]);
+    r.halves.reset(new std::unique_ptr<uint8_t[]>[r.slots]);
   }
 }
 
@@ -162,26 +174,34 @@ struct Engine {
 
   // ---- surface cells of a macro-cell (cached) ----
   // The cached entry, or one computed into `tmp` (words_per_cell words) when another thread is storing it.
-  const CellEntry* entry(SurfaceRuntime& s, std::size_t slot, const Int3& m, uint64_t* tmp, const uint64_t*& bits,
-                         CellEntry& local) {
+  const CellEntry* entry(SurfaceRuntime& s, std::size_t slot, const Int3& m, uint64_t* tmp, uint8_t* tmp_halves,
+                         const uint64_t*& bits, const uint8_t*& halves, CellEntry& local) {
     const std::size_t words = static_cast<std::size_t>(R.words_per_cell);
+    const std::size_t cells_per_macro = static_cast<std::size_t>(n) * static_cast<std::size_t>(n) * static_cast<std::size_t>(n);
     if (s.state[slot].load(std::memory_order_acquire) == 2) {
       bits = &s.bits[slot * words];
+      halves = s.halves[slot].get();
       return &s.entries[slot];
     }
     std::fill(tmp, tmp + words, uint64_t{0});
-    compute_entry(s, m, local, tmp);
+    std::fill(tmp_halves, tmp_halves + cells_per_macro, uint8_t{0});
+    compute_entry(s, m, local, tmp, tmp_halves);
     uint8_t expected = 0;
     if (s.state[slot].compare_exchange_strong(expected, 1, std::memory_order_acq_rel)) {
       s.entries[slot] = local;
       std::memcpy(&s.bits[slot * words], tmp, words * sizeof(uint64_t));
+      if (!local.empty()) {
+        s.halves[slot].reset(new uint8_t[cells_per_macro]);
+        std::memcpy(s.halves[slot].get(), tmp_halves, cells_per_macro);
+      }
       s.state[slot].store(2, std::memory_order_release);
     }
     bits = tmp;
+    halves = tmp_halves;
     return &local;
   }
 
-  void compute_entry(const SurfaceRuntime& s, const Int3& m, CellEntry& e, uint64_t* bits) const {
+  void compute_entry(const SurfaceRuntime& s, const Int3& m, CellEntry& e, uint64_t* bits, uint8_t* halves) const {
     uint8_t lo[3] = {255, 255, 255}, hi[3] = {0, 0, 0};
     const int64_t i0 = int64_t(m[0]) * n, j0 = int64_t(m[1]) * n, k0 = int64_t(m[2]) * n;
     const int nx = std::min<int64_t>(n, cells[0] - i0), ny = std::min<int64_t>(n, cells[1] - j0),
@@ -194,6 +214,7 @@ struct Engine {
           if (!is_surface_cell(c, s.threshold)) continue;
           const int bit = x + n * (y + n * z);
           bits[bit >> 6] |= uint64_t{1} << (bit & 63);
+          halves[bit] = static_cast<uint8_t>(straddling_halves(c, s.threshold));
           const uint8_t p[3] = {uint8_t(x), uint8_t(y), uint8_t(z)};
           for (int a = 0; a < 3; ++a) {
             lo[a] = std::min(lo[a], p[a]);
@@ -208,38 +229,32 @@ struct Engine {
   }
 
   // ---- shading ----
-  void shade(const SurfaceRuntime& s, const int32_t c[3], float fx, float fy, float fz, const Vec3& dir_world,
+  // Phong with a head light (section 5). The world normal is W^T g for the index gradient g and the world-to-index
+  // matrix W, and n . d_world = g . (W d_world) = g . d for the ray's index-space direction d (index units per mm
+  // along a unit world direction), so the world direction itself is never needed.
+  void shade(const SurfaceRuntime& s, const int32_t c[3], float fx, float fy, float fz, const float d[3],
              float rgb[3]) const {
-    float g[3] = {0, 0, 0};
-    float gc[8][3];
-    sampler.corner_gradients(s.field(), c[0], c[1], c[2], gc);
-    for (int k = 0; k < 8; ++k) {
-      const float w = ((k & 1) ? fx : 1 - fx) * ((k & 2) ? fy : 1 - fy) * ((k & 4) ? fz : 1 - fz);
-      g[0] += w * gc[k][0];
-      g[1] += w * gc[k][1];
-      g[2] += w * gc[k][2];
-    }
-    // World gradient: the index gradient through the transpose of the world-to-index matrix.
-    const double* m = F.w2i;
-    double nw[3];
+    float g[3];
+    sampler.interpolated_gradient(s.field(), c[0], c[1], c[2], fx, fy, fz, g);
+    const float* m = F.w2i_f;
+    float nw[3];
     for (int b = 0; b < 3; ++b) nw[b] = m[b] * g[0] + m[3 + b] * g[1] + m[6 + b] * g[2];
-    const double len = std::sqrt(nw[0] * nw[0] + nw[1] * nw[1] + nw[2] * nw[2]);
-    double ndl = 1.0;
-    if (len > 0) ndl = std::abs((nw[0] * dir_world[0] + nw[1] * dir_world[1] + nw[2] * dir_world[2]) / len);
+    const float len2 = nw[0] * nw[0] + nw[1] * nw[1] + nw[2] * nw[2];
+    float ndl = 1.0f;
+    if (len2 > 0) ndl = std::min(1.0f, std::abs(g[0] * d[0] + g[1] * d[1] + g[2] * d[2]) / std::sqrt(len2));
     const Light& l = R.scene.light;
-    const float diffuse = l.ambient + l.diffuse * static_cast<float>(ndl);
-    const float spec = R.specular_lut[static_cast<std::size_t>(std::min(ndl, 1.0) * (Renderer::Impl::kLut - 1) + 0.5)];
+    const float diffuse = l.ambient + l.diffuse * ndl;
+    const float spec = R.specular_lut[static_cast<std::size_t>(ndl * (Renderer::Impl::kLut - 1) + 0.5f)];
     for (int a = 0; a < 3; ++a) rgb[a] = std::min(1.0f, s.color[a] * diffuse + spec);
   }
 
   // ---- compositing one hit; true when the pixel is finished ----
-  bool composite(int px, SurfaceRuntime& s, int sidx, float t, const int32_t c[3], const Ray<float>& ray,
-                 const Vec3& dir_world) {
+  bool composite(int px, SurfaceRuntime& s, int sidx, float t, const int32_t c[3], const Ray<float>& ray) {
     PixelState& p = R.pixels[static_cast<std::size_t>(px)];
     const float fx = ray.e[0] + t * ray.d[0] - c[0], fy = ray.e[1] + t * ray.d[1] - c[1],
                 fz = ray.e[2] + t * ray.d[2] - c[2];
     float rgb[3];
-    shade(s, c, std::clamp(fx, 0.f, 1.f), std::clamp(fy, 0.f, 1.f), std::clamp(fz, 0.f, 1.f), dir_world, rgb);
+    shade(s, c, std::clamp(fx, 0.f, 1.f), std::clamp(fy, 0.f, 1.f), std::clamp(fz, 0.f, 1.f), ray.d, rgb);
     const float a = s.opacity * (1 - p.alpha);
     for (int k = 0; k < 3; ++k) p.rgb[k] += a * rgb[k];
     p.alpha += a;
@@ -255,46 +270,75 @@ struct Engine {
     return false;
   }
 
-  Ray<float> pixel_ray(int x, int y, Vec3& dir_world) const {
-    dir_world = F.cam.direction(x, y);
+  // The pixel's ray in index space; the same expression for every caster, so they trace identical rays.
+  template <class Real>
+  Ray<Real> pixel_ray(int x, int y) const {
+    const Vec3 dw = F.cam.direction(x, y);
     double d[3];
-    for (int r = 0; r < 3; ++r) d[r] = F.w2i[3 * r] * dir_world[0] + F.w2i[3 * r + 1] * dir_world[1] + F.w2i[3 * r + 2] * dir_world[2];
-    return make_ray<float>(F.eye_index, d);
+    for (int r = 0; r < 3; ++r) d[r] = F.w2i[3 * r] * dw[0] + F.w2i[3 * r + 1] * dw[1] + F.w2i[3 * r + 2] * dw[2];
+    return make_ray<Real>(F.eye_index, d);
+  }
+
+  // A tile's pixel rays, made once per tile: a pixel gets local rays from several macro-cells.
+  void tile_rays(const PixelRect& rect, Scratch& sc) const {
+    sc.ray_rect = rect;
+    const int w = rect.x1 - rect.x0;
+    sc.rays.resize(static_cast<std::size_t>(w * (rect.y1 - rect.y0)));
+    for (int y = rect.y0; y < rect.y1; ++y)
+      for (int x = rect.x0; x < rect.x1; ++x)
+        sc.rays[static_cast<std::size_t>((y - rect.y0) * w + (x - rect.x0))] = pixel_ray<float>(x, y);
+  }
+  const Ray<float>& tile_ray(const Scratch& sc, int x, int y) const {
+    return sc.rays[static_cast<std::size_t>((y - sc.ray_rect.y0) * (sc.ray_rect.x1 - sc.ray_rect.x0) + (x - sc.ray_rect.x0))];
   }
 
   // ---- one local ray through one macro-cell's trimmed box (section 5) ----
   struct ActiveSurface {
     int index;
     const uint64_t* bits;
+    const uint8_t* halves;
   };
   enum class Visit { NotNeeded, Hit, Blank };
 
   // Returns true when the ray hit anything in this box.
-  bool local_ray(int px, const Ray<float>& ray, const Vec3& dir_world, const IBox& box, int32_t start[3],
-                 const Int3& m, const ActiveSurface* act, int nact, const uint64_t* combined) {
+  bool local_ray(int px, const Ray<float>& ray, const IBox& box, int32_t start[3], const Int3& m,
+                 const ActiveSurface* act, int nact, const uint64_t* combined) {
     PixelState& p = R.pixels[static_cast<std::size_t>(px)];
     bool any_hit = false;
     const int32_t ox = m[0] * n, oy = m[1] * n, oz = m[2] * n;
     // The hot loop only tests the union of the surfaces' cell masks; everything else is out of line.
-    walk_cells(ray, box, start, [&](const int32_t* c) {
+    walk_cells(ray, box, start, [&](const int32_t* c, float t_in, float t_out) {
       const int bit = (c[0] - ox) + n * ((c[1] - oy) + n * (c[2] - oz));
       if (!((combined[bit >> 6] >> (bit & 63)) & 1)) return true;
-      return surface_cell(px, p, ray, dir_world, c, bit, act, nact, any_hit);
+      return surface_cell(px, p, ray, c, t_in, t_out, bit, act, nact, any_hit);
     });
     return any_hit;
   }
 
   // Intersects every live surface of cell c and composites the hits in depth order; false ends the local ray.
-  [[gnu::noinline]] bool surface_cell(int px, PixelState& p, const Ray<float>& ray, const Vec3& dir_world,
-                                      const int32_t* c, int bit, const ActiveSurface* act, int nact, bool& any_hit) {
+  [[gnu::noinline]] bool surface_cell(int px, PixelState& p, const Ray<float>& ray, const int32_t* c, float t_in,
+                                      float t_out, int bit, const ActiveSurface* act, int nact, bool& any_hit) {
+    if (!(t_out > t_in)) return true;
+    if (nact == 1) {  // the common case, one live surface here: no sorting, no bookkeeping
+      const int si = act[0].index;
+      if (p.done & (1u << si)) return false;
+      if (!((act[0].bits[bit >> 6] >> (bit & 63)) & 1)) return true;
+      SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(si)];
+      float cc[8];
+      sampler.corners(s.field(), c[0], c[1], c[2], cc);
+      const CellRay<float> cr{{ray.e[0] - c[0], ray.e[1] - c[1], ray.e[2] - c[2]}, {ray.d[0], ray.d[1], ray.d[2]}};
+      const auto t = intersect_cell<float>(cc, s.threshold, cr, t_in, t_out, R.options.intersection);
+      if (!t) return true;
+      any_hit = true;
+      return !composite(px, s, si, *t, c, ray);
+    }
     struct Hit {
       float t;
       int s;
     } hits[Scene::kMaxSurfaces];
     int nh = 0;
     float corners_organ[8];
-    bool have_organ = false, have_interval = false, live = false;
-    float t_in = 0, t_out = 0;
+    bool have_organ = false, live = false;
     for (int i = 0; i < nact; ++i) {
       const ActiveSurface& as = act[i];
       const int si = as.index;
@@ -302,11 +346,6 @@ struct Engine {
       live = true;
       if (!((as.bits[bit >> 6] >> (bit & 63)) & 1)) continue;
       SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(si)];
-      if (!have_interval) {
-        cell_interval(ray, c, t_in, t_out);
-        have_interval = true;
-        if (!(t_out > t_in)) return true;
-      }
       float cc[8];
       const float* cp = cc;
       if (!s.tree) {
@@ -327,8 +366,7 @@ struct Engine {
         std::swap(hits[j], hits[j - 1]);
     any_hit = true;
     for (int h = 0; h < nh; ++h)
-      if (composite(px, R.surfaces[static_cast<std::size_t>(hits[h].s)], hits[h].s, hits[h].t, c, ray, dir_world))
-        return false;
+      if (composite(px, R.surfaces[static_cast<std::size_t>(hits[h].s)], hits[h].s, hits[h].t, c, ray)) return false;
     for (int i = 0; i < nact; ++i)
       if (!(p.done & (1u << act[i].index))) return true;
     return false;
@@ -336,11 +374,13 @@ struct Engine {
 
   // ---- the macro-cell: trim, project, rasterize, cast ----
   void macro_cell(const Int3& m, uint32_t mask, const int32_t* cursor, const PixelRect& rect, Scratch& sc,
-                  std::atomic<int32_t>& open) {
+                  int32_t& open) {
     ActiveSurface act[Scene::kMaxSurfaces];
     CellEntry locals[Scene::kMaxSurfaces];
     const std::size_t words = static_cast<std::size_t>(R.words_per_cell);
     if (sc.bits.size() < words * (Scene::kMaxSurfaces + 1)) sc.bits.resize(words * (Scene::kMaxSurfaces + 1));
+    const std::size_t cells_per_macro = static_cast<std::size_t>(n) * static_cast<std::size_t>(n) * static_cast<std::size_t>(n);
+    if (sc.halves.size() < cells_per_macro * Scene::kMaxSurfaces) sc.halves.resize(cells_per_macro * Scene::kMaxSurfaces);
     int nact = 0;
     uint8_t lo[3] = {255, 255, 255}, hi[3] = {0, 0, 0};
     for (int si = 0; si < static_cast<int>(R.surfaces.size()); ++si) {
@@ -348,12 +388,15 @@ struct Engine {
       SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(si)];
       const std::size_t slot = s.tree ? static_cast<std::size_t>(cursor[si]) : static_cast<std::size_t>(R.octree.levels()[0].linear(m));
       const uint64_t* bits = nullptr;
-      const CellEntry* e = entry(s, slot, m, sc.bits.data() + words * static_cast<std::size_t>(nact), bits, locals[nact]);
+      const uint8_t* halves = nullptr;
+      const CellEntry* e = entry(s, slot, m, sc.bits.data() + words * static_cast<std::size_t>(nact),
+                                 sc.halves.data() + cells_per_macro * static_cast<std::size_t>(nact), bits, halves, locals[nact]);
       if (e->empty()) {
         mask &= ~(1u << si);
         continue;
       }
       act[nact].bits = bits;
+      act[nact].halves = halves;
       act[nact].index = si;
       for (int a = 0; a < 3; ++a) {
         lo[a] = std::min(lo[a], e->lo[a]);
@@ -383,8 +426,7 @@ struct Engine {
       const int px = y * F.width + x;
       PixelState& p = R.pixels[static_cast<std::size_t>(px)];
       if (p.terminated || (p.done & mask) == mask) return Visit::NotNeeded;
-      Vec3 dw;
-      const Ray<float> ray = pixel_ray(x, y, dw);
+      const Ray<float>& ray = tile_ray(sc, x, y);
       float t_entry = 0;
       int axis = -1;
       int32_t start[3];
@@ -400,8 +442,8 @@ struct Engine {
       }
       ++sc.local_rays;
       ++out.rays[static_cast<std::size_t>(px)];
-      const bool hit = local_ray(px, ray, dw, box, start, m, act, nact, combined);
-      if (p.terminated) open.fetch_sub(1, std::memory_order_relaxed);
+      const bool hit = local_ray(px, ray, box, start, m, act, nact, combined);
+      if (p.terminated) --open;
       return hit ? Visit::Hit : Visit::Blank;
     };
     if (rr == RasterResult::Fallback) {
@@ -438,22 +480,35 @@ struct Engine {
               static_cast<uint8_t>(row.spans[k].axis * 2 + row.spans[k].side + 1);
   }
 
-  // A local ray can only hit the surface inside a surface cell, so pixels outside the projections of all surface
-  // cells of the macro-cell need no local ray there. Exact, unlike EST: each cell's projection is bounded by the
-  // rectangle around its 8 projected corners (lattice points projected once per macro-cell).
+  // A local ray can only hit the surface where the trilinear interpolant straddles the threshold, so pixels outside
+  // the projections of such places need no local ray in this macro-cell. Exact, unlike EST: the interpolant
+  // restricted to an axis-aligned sub-box is trilinear again and takes its extremes at the sub-box's corners, so
+  // each surface cell is split into 2x2x2 half-cells and only the half-cells whose corners straddle the threshold
+  // are projected (the rectangle around their 8 projected corners). Half-cells cut the footprint's overhang around
+  // a sheet seen at an angle by about half; the lattice of half-cell corners is projected lazily, once per
+  // macro-cell.
   void cull_to_footprint(const Int3& m, const IBox& box, const ActiveSurface* act, int nact, Scratch& sc) {
-    const int lx = box.hi[0] - box.lo[0] + 1, ly = box.hi[1] - box.lo[1] + 1, lz = box.hi[2] - box.lo[2] + 1;
-    sc.lattice.resize(static_cast<std::size_t>(lx * ly * lz) * 2);
-    for (int z = 0; z < lz; ++z)
-      for (int y = 0; y < ly; ++y)
-        for (int x = 0; x < lx; ++x) {
-          const double p[3] = {double(box.lo[0] + x), double(box.lo[1] + y), double(box.lo[2] + z)};
-          double c[3];
-          F.proj.to_camera(p, c);
-          const std::size_t at = static_cast<std::size_t>((z * ly + y) * lx + x) * 2;
-          sc.lattice[at] = static_cast<float>(F.proj.screen_x(c));
-          sc.lattice[at + 1] = static_cast<float>(F.proj.screen_y(c));
-        }
+    const int lx = 2 * (box.hi[0] - box.lo[0]) + 1, ly = 2 * (box.hi[1] - box.lo[1]) + 1,
+              lz = 2 * (box.hi[2] - box.lo[2]) + 1;
+    const std::size_t points = static_cast<std::size_t>(lx * ly * lz);
+    if (sc.lattice.size() < points * 2) sc.lattice.resize(points * 2);
+    if (sc.lattice_stamp.size() < points) sc.lattice_stamp.resize(points, 0);
+    if (++sc.stamp == 0) {  // wrapped: forget every old stamp
+      std::fill(sc.lattice_stamp.begin(), sc.lattice_stamp.end(), 0u);
+      sc.stamp = 1;
+    }
+    auto screen = [&](int qx, int qy, int qz) -> const float* {
+      const std::size_t at = static_cast<std::size_t>((qz * ly + qy) * lx + qx);
+      if (sc.lattice_stamp[at] != sc.stamp) {
+        sc.lattice_stamp[at] = sc.stamp;
+        const double p[3] = {box.lo[0] + 0.5 * qx, box.lo[1] + 0.5 * qy, box.lo[2] + 0.5 * qz};
+        double c[3];
+        F.proj.to_camera(p, c);
+        sc.lattice[2 * at] = static_cast<float>(F.proj.screen_x(c));
+        sc.lattice[2 * at + 1] = static_cast<float>(F.proj.screen_y(c));
+      }
+      return &sc.lattice[2 * at];
+    };
     sc.foot.assign(sc.face.size(), 0);
     const int32_t ox = m[0] * n, oy = m[1] * n, oz = m[2] * n;
     constexpr float margin = 1e-3f;
@@ -461,24 +516,28 @@ struct Engine {
       for (int32_t y = box.lo[1]; y < box.hi[1]; ++y)
         for (int32_t x = box.lo[0]; x < box.hi[0]; ++x) {
           const int bit = (x - ox) + n * ((y - oy) + n * (z - oz));
-          bool surface = false;
-          for (int i = 0; i < nact && !surface; ++i) surface = (act[i].bits[bit >> 6] >> (bit & 63)) & 1;
-          if (!surface) continue;
-          float x0 = 1e30f, y0 = 1e30f, x1 = -1e30f, y1 = -1e30f;
-          for (int k = 0; k < 8; ++k) {
-            const int qx = x - box.lo[0] + (k & 1), qy = y - box.lo[1] + ((k >> 1) & 1), qz = z - box.lo[2] + ((k >> 2) & 1);
-            const std::size_t at = static_cast<std::size_t>((qz * ly + qy) * lx + qx) * 2;
-            x0 = std::min(x0, sc.lattice[at]);
-            x1 = std::max(x1, sc.lattice[at]);
-            y0 = std::min(y0, sc.lattice[at + 1]);
-            y1 = std::max(y1, sc.lattice[at + 1]);
+          unsigned halves = 0;  // bit h: half-cell (h & 1, h >> 1 & 1, h >> 2 & 1) straddles some threshold
+          for (int i = 0; i < nact; ++i)
+            if ((act[i].bits[bit >> 6] >> (bit & 63)) & 1) halves |= act[i].halves[bit];
+          for (int h = 0; h < 8; ++h) {
+            if (!((halves >> h) & 1)) continue;
+            const int bx = 2 * (x - box.lo[0]) + (h & 1), by = 2 * (y - box.lo[1]) + ((h >> 1) & 1),
+                      bz = 2 * (z - box.lo[2]) + ((h >> 2) & 1);
+            float x0 = 1e30f, y0 = 1e30f, x1 = -1e30f, y1 = -1e30f;
+            for (int k = 0; k < 8; ++k) {
+              const float* q = screen(bx + (k & 1), by + ((k >> 1) & 1), bz + ((k >> 2) & 1));
+              x0 = std::min(x0, q[0]);
+              x1 = std::max(x1, q[0]);
+              y0 = std::min(y0, q[1]);
+              y1 = std::max(y1, q[1]);
+            }
+            const int px0 = std::max(0, static_cast<int>(std::ceil(x0 - 0.5f - margin)) - sc.gx0);
+            const int px1 = std::min(sc.gw - 1, static_cast<int>(std::floor(x1 - 0.5f + margin)) - sc.gx0);
+            const int py0 = std::max(0, static_cast<int>(std::ceil(y0 - 0.5f - margin)) - sc.gy0);
+            const int py1 = std::min(sc.gh - 1, static_cast<int>(std::floor(y1 - 0.5f + margin)) - sc.gy0);
+            for (int py = py0; py <= py1; ++py)
+              std::fill(sc.foot.begin() + py * sc.gw + px0, sc.foot.begin() + py * sc.gw + std::max(px0, px1 + 1), uint8_t{1});
           }
-          const int px0 = std::max(0, static_cast<int>(std::ceil(x0 - 0.5f - margin)) - sc.gx0);
-          const int px1 = std::min(sc.gw - 1, static_cast<int>(std::floor(x1 - 0.5f + margin)) - sc.gx0);
-          const int py0 = std::max(0, static_cast<int>(std::ceil(y0 - 0.5f - margin)) - sc.gy0);
-          const int py1 = std::min(sc.gh - 1, static_cast<int>(std::floor(y1 - 0.5f + margin)) - sc.gy0);
-          for (int py = py0; py <= py1; ++py)
-            std::fill(sc.foot.begin() + py * sc.gw + px0, sc.foot.begin() + py * sc.gw + std::max(px0, px1 + 1), uint8_t{1});
         }
     for (std::size_t i = 0; i < sc.face.size(); ++i)
       if (!sc.foot[i]) sc.face[i] = 0;
@@ -684,8 +743,8 @@ struct Engine {
   };
 
   void traverse(int level, const Int3& c, uint32_t mask, const int32_t* parent_cursor, const Plane* planes,
-                const PixelRect& rect, Scratch& sc, std::atomic<int32_t>& open) {
-    if (open.load(std::memory_order_relaxed) <= 0) return;
+                const PixelRect& rect, Scratch& sc, int32_t& open) {
+    if (open <= 0) return;
     const CellBox cb = R.octree.node_cells(level, c);
     if (cb.empty()) return;
     // Frustum culling: the box entirely behind one of the tile's planes.
@@ -764,7 +823,8 @@ struct Engine {
     }
   }
 
-  void cell_tile(const PixelRect& rect, Scratch& sc, std::atomic<int32_t>& open) {
+  void cell_tile(const PixelRect& rect, Scratch& sc, int32_t& open) {
+    tile_rays(rect, sc);
     Plane planes[5];
     tile_planes(rect, planes);
     uint32_t mask = 0;
@@ -788,20 +848,15 @@ struct Engine {
       for (int x = rect.x0; x < rect.x1; ++x) {
         const int px = y * F.width + x;
         PixelState& p = R.pixels[static_cast<std::size_t>(px)];
-        Vec3 dw = F.cam.direction(x, y);
-        double d[3];
-        for (int r = 0; r < 3; ++r) d[r] = F.w2i[3 * r] * dw[0] + F.w2i[3 * r + 1] * dw[1] + F.w2i[3 * r + 2] * dw[2];
-        const Ray<Real> ray = make_ray<Real>(F.eye_index, d);
-        const Ray<float> fray = make_ray<float>(F.eye_index, d);
+        const Ray<Real> ray = pixel_ray<Real>(x, y);
+        const Ray<float> fray = pixel_ray<float>(x, y);
         Real t_entry;
         int axis;
         int32_t c[3];
         if (!box_entry(ray, volume, t_entry, axis) || !start_cell(ray, volume, t_entry, axis, c)) continue;
         ++sc.local_rays;
         ++out.rays[static_cast<std::size_t>(px)];
-        walk_cells(ray, volume, c, [&](const int32_t* cell) {
-          Real t_in = 0, t_out = 0;
-          bool have_interval = false;
+        walk_cells(ray, volume, c, [&](const int32_t* cell, Real t_in, Real t_out) {
           struct Hit {
             Real t;
             int s;
@@ -822,10 +877,6 @@ struct Engine {
               sampler.corners(&s.view, cell[0], cell[1], cell[2], cc);
             }
             if (!is_surface_cell(cp, s.threshold)) continue;
-            if (!have_interval) {
-              cell_interval(ray, cell, t_in, t_out);
-              have_interval = true;
-            }
             CellRay<Real> cr{{ray.e[0] - cell[0], ray.e[1] - cell[1], ray.e[2] - cell[2]}, {ray.d[0], ray.d[1], ray.d[2]}};
             const auto t = intersect_cell<Real>(cp, static_cast<Real>(s.threshold), cr, t_in, t_out, method);
             if (t) hits[nh++] = {*t, si};
@@ -834,7 +885,7 @@ struct Engine {
           std::sort(hits, hits + nh, [](const Hit& a, const Hit& b) { return a.t < b.t || (a.t == b.t && a.s < b.s); });
           for (int h = 0; h < nh; ++h)
             if (composite(px, R.surfaces[static_cast<std::size_t>(hits[h].s)], hits[h].s, static_cast<float>(hits[h].t),
-                          cell, fray, dw))
+                          cell, fray))
               return false;
           return true;
         });
@@ -849,7 +900,6 @@ void Renderer::Impl::render_tiles(FrameImages& out) {
   const int ts = std::max(8, options.tile_size);
   const int tx = (frame.width + ts - 1) / ts, ty = (frame.height + ts - 1) / ts;
   const int ntiles = tx * ty;
-  if (static_cast<int>(tile_open.size()) < ntiles) tile_open = std::vector<std::atomic<int32_t>>(static_cast<std::size_t>(ntiles));
   std::atomic<int> next{0};
   int threads = options.threads > 0 ? options.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   threads = std::min(threads, ntiles);
@@ -864,8 +914,8 @@ void Renderer::Impl::render_tiles(FrameImages& out) {
       if (t >= ntiles) break;
       const PixelRect rect{(t % tx) * ts, (t / tx) * ts, std::min(frame.width, (t % tx + 1) * ts),
                            std::min(frame.height, (t / tx + 1) * ts)};
-      auto& open = tile_open[static_cast<std::size_t>(t)];
-      open.store((rect.x1 - rect.x0) * (rect.y1 - rect.y0));
+      auto& open = sc.tile_open;
+      open = (rect.x1 - rect.x0) * (rect.y1 - rect.y0);
       switch (options.method) {
         case Method::Cell: eng.cell_tile(rect, sc, open); break;
         case Method::Conventional: eng.template conventional_tile<float>(rect, sc); break;
@@ -911,7 +961,10 @@ FrameStats Renderer::Impl::render(const CameraFrame& camera, FrameImages& out) {
   const Vec3 e = g.world_to_index(camera.eye);
   for (int a = 0; a < 3; ++a) f.eye_index[a] = e[a];
   const Mat3 w2i = g.world_to_index_linear();
-  for (int i = 0; i < 9; ++i) f.w2i[i] = w2i[static_cast<std::size_t>(i)];
+  for (int i = 0; i < 9; ++i) {
+    f.w2i[i] = w2i[static_cast<std::size_t>(i)];
+    f.w2i_f[i] = static_cast<float>(f.w2i[i]);
+  }
   // index -> camera: rows r, u, f applied to (origin + A p - eye).
   const Mat3 a = g.index_to_world_linear();
   const Vec3* axes[3] = {&f.cam.r, &f.cam.u, &f.cam.f};

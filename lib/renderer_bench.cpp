@@ -40,7 +40,7 @@ void BM_Frame(benchmark::State& state) {
   ve::Renderer r(f.scan, nullptr, f.octree, scene, o);
   ve::FrameImages img;
   img.width = img.height = 512;
-  ve::FrameStats st;
+  ve::FrameStats st = r.render(f.camera, img);  // fills the per-macro-cell caches, as a sequence's first frame does
   for (auto _ : state) st = r.render(f.camera, img);
   state.counters["local_rays_per_pixel"] = st.local_rays_per_pixel;
   state.SetLabel(o.method == ve::Method::Cell ? (o.est ? "cell+est" : "cell") : "conventional");

@@ -49,7 +49,13 @@ inline void cell_interval(const Ray<Real>& r, const int32_t c[3], Real& t_in, Re
 // downwards belongs to the lower cell; otherwise (upwards or parallel) to the upper one.
 template <class Real>
 inline int32_t cell_on_axis(Real p, Real d) {
-  return d < 0 ? static_cast<int32_t>(std::ceil(p)) - 1 : static_cast<int32_t>(std::floor(p));
+  // floor and ceil by truncation: without SSE4.1 the library calls cost more than the rest of a ray's set-up.
+  // Coordinates beyond +-2^30 (and NaN) are clamped, which keeps them outside every box.
+  constexpr Real kLimit = Real(1 << 30);
+  p = !(p >= -kLimit) ? -kLimit : (p > kLimit ? kLimit : p);  // NaN too
+  const int32_t i = static_cast<int32_t>(p);  // rounds towards zero
+  if (d < 0) return (static_cast<Real>(i) < p ? i + 1 : i) - 1;
+  return static_cast<Real>(i) > p ? i - 1 : i;
 }
 
 // Slab test against box b: entry parameter (>= 0) and the axis through whose plane the ray enters (-1 when it
@@ -91,22 +97,29 @@ inline bool start_cell(const Ray<Real>& r, const IBox& b, Real t_entry, int entr
   return true;
 }
 
-// Walks the cells of box b from cell c along the ray; visit(cell) returns false to stop. Visitors that need the
-// cell's parameter range call cell_interval() themselves: most cells on a ray hold no surface and never do.
+// Walks the cells of box b from cell c along the ray; visit(cell, t_in, t_out) returns false to stop. The cell's
+// parameter range comes from the planes the walk steps across anyway, computed with exactly the expressions of
+// cell_interval(), so every caster still gets bit-identical bounds for the same cell.
 template <class Real, class Visit>
 inline void walk_cells(const Ray<Real>& r, const IBox& b, int32_t c[3], Visit&& visit) {
+  constexpr Real kInf = std::numeric_limits<Real>::infinity();
   int32_t step[3];
-  Real t_next[3];
+  Real t_next[3], t_prev[3];
   for (int a = 0; a < 3; ++a) {
     step[a] = r.d[a] > 0 ? 1 : (r.d[a] < 0 ? -1 : 0);
-    t_next[a] = step[a] ? (Real(c[a] + (step[a] > 0 ? 1 : 0)) - r.e[a]) * r.inv[a] : std::numeric_limits<Real>::infinity();
+    t_next[a] = step[a] ? (Real(c[a] + (step[a] > 0 ? 1 : 0)) - r.e[a]) * r.inv[a] : kInf;
+    t_prev[a] = step[a] ? (Real(c[a] + (step[a] > 0 ? 0 : 1)) - r.e[a]) * r.inv[a] : -kInf;
   }
   while (true) {
-    if (!visit(c)) return;
     const int a = t_next[0] < t_next[1] ? (t_next[0] < t_next[2] ? 0 : 2) : (t_next[1] < t_next[2] ? 1 : 2);
-    if (!std::isfinite(t_next[a])) return;
+    Real t_in = t_prev[0] > t_prev[1] ? t_prev[0] : t_prev[1];
+    if (t_prev[2] > t_in) t_in = t_prev[2];
+    if (!(t_in > 0)) t_in = 0;
+    if (!visit(static_cast<const int32_t*>(c), t_in, t_next[a])) return;
+    if (!(t_next[a] < kInf)) return;
     c[a] += step[a];
     if (c[a] < b.lo[a] || c[a] >= b.hi[a]) return;
+    t_prev[a] = t_next[a];
     t_next[a] = (Real(c[a] + (step[a] > 0 ? 1 : 0)) - r.e[a]) * r.inv[a];
   }
 }

@@ -25,6 +25,9 @@ InputFile::InputFile(const std::string& path) : path_(path) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw InputError(path, "no such file");
   if (fs::is_directory(path, ec)) throw InputError(path, "is a folder, not a file");
+  // Before opening: opening a FIFO blocks until someone writes to it, so a header naming one as its data file
+  // would hang the reader.
+  if (!fs::is_regular_file(path, ec)) throw InputError(path, "not a regular file");
   f_ = std::fopen(path.c_str(), "rb");
   if (f_ == nullptr) throw InputError(path, std::string("cannot open: ") + std::strerror(errno));
   struct stat st {};

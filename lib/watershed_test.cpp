@@ -1,6 +1,7 @@
 #include "watershed.h"
 
 #include <gtest/gtest.h>
+#include <malloc.h>
 
 #include <atomic>
 #include <cmath>
@@ -13,31 +14,37 @@
 #include "segmentation_report.h"
 
 // Live heap bytes and their peak, to hold the floods to their memory budget (12 bytes a voxel beyond the input).
+// Sizes come from malloc_usable_size, so no header is needed and every replaced form pairs with every other.
 namespace {
 std::atomic<int64_t> g_live{0}, g_peak{0};
-void* counted_alloc(std::size_t n) {
-  void* p = std::malloc(n + 16);
-  if (!p) throw std::bad_alloc();
-  *static_cast<std::size_t*>(p) = n;
-  const int64_t live = g_live += static_cast<int64_t>(n);
+void* counted_alloc(std::size_t n, bool nothrow) {
+  void* p = std::malloc(n ? n : 1);
+  if (!p) {
+    if (nothrow) return nullptr;
+    throw std::bad_alloc();
+  }
+  const int64_t live = g_live += static_cast<int64_t>(malloc_usable_size(p));
   int64_t peak = g_peak.load();
   while (live > peak && !g_peak.compare_exchange_weak(peak, live)) {
   }
-  return static_cast<char*>(p) + 16;
+  return p;
 }
 void counted_free(void* p) {
   if (!p) return;
-  char* base = static_cast<char*>(p) - 16;
-  g_live -= static_cast<int64_t>(*reinterpret_cast<std::size_t*>(base));
-  std::free(base);
+  g_live -= static_cast<int64_t>(malloc_usable_size(p));
+  std::free(p);
 }
 }  // namespace
-void* operator new(std::size_t n) { return counted_alloc(n); }
-void* operator new[](std::size_t n) { return counted_alloc(n); }
+void* operator new(std::size_t n) { return counted_alloc(n, false); }
+void* operator new[](std::size_t n) { return counted_alloc(n, false); }
+void* operator new(std::size_t n, const std::nothrow_t&) noexcept { return counted_alloc(n, true); }
+void* operator new[](std::size_t n, const std::nothrow_t&) noexcept { return counted_alloc(n, true); }
 void operator delete(void* p) noexcept { counted_free(p); }
 void operator delete[](void* p) noexcept { counted_free(p); }
 void operator delete(void* p, std::size_t) noexcept { counted_free(p); }
 void operator delete[](void* p, std::size_t) noexcept { counted_free(p); }
+void operator delete(void* p, const std::nothrow_t&) noexcept { counted_free(p); }
+void operator delete[](void* p, const std::nothrow_t&) noexcept { counted_free(p); }
 
 namespace ve {
 namespace {

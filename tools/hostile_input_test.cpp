@@ -3,6 +3,7 @@
 // input, 2 usage; vecompare keeps idiff's 4 for an unreadable image), without a signal or a sanitizer report, and
 // with one line on stderr that names the culprit, so that a user can tell which of several inputs to fix.
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -42,12 +43,9 @@ void patch(std::string& s, std::size_t offset, T v) {
   std::memcpy(s.data() + offset, &v, sizeof v);
 }
 
-template <class T>
-void append(std::string& s, T v) {
-  s.append(reinterpret_cast<const char*>(&v), sizeof v);
+std::string raw_bytes(const ve::Volume& v) {
+  return std::string(reinterpret_cast<const char*>(v.bytes()), v.byte_size());
 }
-
-std::string raw_bytes(const ve::Volume& v) { return std::string(reinterpret_cast<const char*>(v.bytes()), v.byte_size()); }
 
 std::string gzip(const std::string& in) {
   const auto z = ve::deflate_bytes(std::span<const std::byte>(reinterpret_cast<const std::byte*>(in.data()), in.size()),
@@ -119,6 +117,7 @@ class HostileInput : public ::testing::Test {
   }
 
   static void make_inputs();
+  static void check(const std::vector<Case>& table);
 
   static fs::path* dir_;
 };
@@ -213,7 +212,8 @@ void HostileInput::make_inputs() {
   spit(at("empty.nii"), "");
 
   // ---- NRRD
-  const std::string raw_header = "NRRD0004\ntype: short\ndimension: 3\nsizes: 20 18 16\nendian: little\nencoding: raw\n\n";
+  const std::string raw_header =
+      "NRRD0004\ntype: short\ndimension: 3\nsizes: 20 18 16\nendian: little\nencoding: raw\n\n";
   spit(at("truncated.nrrd"), raw_header + raw_bytes(ct).substr(0, 1000));
   spit(at("wrong-magic.nrrd"), "NRRX0004\n" + raw_header.substr(9) + raw_bytes(ct));
   spit(at("huge.nrrd"), "NRRD0004\ntype: short\ndimension: 3\nsizes: 100000 100000 100000\nendian: little\n"
@@ -225,7 +225,8 @@ void HostileInput::make_inputs() {
   {
     std::string voxels(2 * 2 * 2 * 4, '\0');
     patch<float>(voxels, 4 * 3, std::numeric_limits<float>::quiet_NaN());
-    spit(at("nan.nrrd"), "NRRD0004\ntype: float\ndimension: 3\nsizes: 2 2 2\nendian: little\nencoding: raw\n\n" + voxels);
+    spit(at("nan.nrrd"),
+         "NRRD0004\ntype: float\ndimension: 3\nsizes: 2 2 2\nendian: little\nencoding: raw\n\n" + voxels);
   }
   spit(at("missing-data.nhdr"), "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n"
                                 "data file: nowhere.raw\n");
@@ -282,10 +283,12 @@ void HostileInput::make_inputs() {
   spit(at("camera-empty.json"), R"({"frames": []})");
   spit(at("camera-up.json"), R"({"frames": [{"eye": [0, 0, 0], "look_at": [0, 0, 5], "up": [0, 0, 1]}]})");
   spit(at("camera-fov.json"), R"({"frames": [{"eye": [0, 0, 0], "look_at": [1, 0, 0], "fov_deg": 180}]})");
-  spit(at("camera-coordinates.json"), R"({"coordinates": "voxels", "frames": [{"eye": [0, 0, 0], "look_at": [1, 0, 0]}]})");
+  spit(at("camera-coordinates.json"),
+       R"({"coordinates": "voxels", "frames": [{"eye": [0, 0, 0], "look_at": [1, 0, 0]}]})");
   spit(at("camera-eye-string.json"), R"({"frames": [{"eye": "here", "look_at": [1, 0, 0]}]})");
   spit(at("markers-outside.json"), R"({"coordinates": "index", "markers": [{"label": 1, "point": [500, 0, 0]}]})");
-  spit(at("markers-world-outside.json"), R"({"coordinates": "world", "markers": [{"label": 1, "point": [0, 0, -9000]}]})");
+  spit(at("markers-world-outside.json"),
+       R"({"coordinates": "world", "markers": [{"label": 1, "point": [0, 0, -9000]}]})");
   spit(at("markers-broken.json"), R"({"coordinates": "index", "markers": [)");
   spit(at("markers-label-0.json"), R"({"coordinates": "index", "markers": [{"label": 0, "point": [1, 1, 1]}]})");
   spit(at("markers-inf.json"), R"({"coordinates": "index", "markers": [{"label": 1, "point": [-1e999, 1, 1]}]})");
@@ -293,7 +296,8 @@ void HostileInput::make_inputs() {
   spit(at("keyframes-one-point.json"), R"({"points": [[1, 2, 3], [1, 2, 3]]})");
   spit(at("keyframes-broken.json"), R"({"points": [[1, 2, 3], [4, 5)");
   spit(at("markups-system.mrk.json"), R"({"markups": [{"coordinateSystem": "XYZ", "controlPoints": []}]})");
-  spit(at("fields-missing-volume.json"), R"({"objects": [{"label": 1, "field": "volume", "file": "no-such-field.nrrd"}]})");
+  spit(at("fields-missing-volume.json"),
+       R"({"objects": [{"label": 1, "field": "volume", "file": "no-such-field.nrrd"}]})");
   spit(at("fields-broken.json"), R"({"objects": [{"label": 1,)");
   spit(at("fields-label-0.json"), R"({"objects": [{"label": 0}]})");
   spit(at("fields-kind.json"), R"({"objects": [{"label": 1, "field": "sparkly"}]})");
@@ -302,8 +306,16 @@ void HostileInput::make_inputs() {
     fg.size = {4, 4, 4};
     fg.origin = g.index_to_world({18, 0, 0});  // sticks out of the scan on the first axis
     ve::write_volume(ve::Volume(fg, ve::ScalarType::Float32), at("field-outside.nrrd").string());
-    spit(at("fields-box-outside.json"), R"({"objects": [{"label": 3, "field": "volume", "file": "field-outside.nrrd"}]})");
+    spit(at("fields-box-outside.json"),
+         R"({"objects": [{"label": 3, "field": "volume", "file": "field-outside.nrrd"}]})");
   }
+  // Special files: opening a FIFO blocks until someone writes to it, so a reader that opens before it checks hangs.
+  spit(at("fifo-data.nhdr"), "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\ndata file: fifo.raw\n");
+  ASSERT_EQ(::mkfifo(at("fifo.raw").c_str(), 0600), 0);
+  ASSERT_EQ(::mkfifo(at("fifo.json").c_str(), 0600), 0);
+  ASSERT_EQ(::mkfifo(at("fifo.veoct").c_str(), 0600), 0);
+  fs::create_directories(at("folder.veoct"));
+  fs::create_directories(at("folder.json"));
   fs::create_directories(at("not-dicom"));
   spit(at("not-dicom/readme.txt"), "no images here\n");
   spit(at("ct.xyz"), "neither NIfTI nor NRRD nor MetaImage\n");
@@ -337,8 +349,8 @@ std::string with_changes(const std::string& tool, const std::string& base, const
 
 std::string render(const std::string& changes) {
   return with_changes("verender",
-                      "--volume ct.nrrd --labels labels.nrrd --octree scene.veoct --scene scene.json --camera camera.json "
-                      "--size 32x24 --output out/frame_%04d.png",
+                      "--volume ct.nrrd --labels labels.nrrd --octree scene.veoct --scene scene.json "
+                      "--camera camera.json --size 32x24 --output out/frame_%04d.png",
                       changes);
 }
 
@@ -347,7 +359,7 @@ std::string octree(const std::string& changes) {
                       changes);
 }
 
-std::vector<Case> cases() {
+std::vector<Case> volume_cases() {
   return {
       // NIfTI
       {"nifti truncated header", octree("--volume truncated-header.nii"), 1, "truncated-header.nii"},
@@ -383,8 +395,16 @@ std::vector<Case> cases() {
       {"volume missing", octree("--volume no-such-scan.nrrd"), 1, "no-such-scan.nrrd"},
       {"volume folder without DICOM", octree("--volume not-dicom"), 1, "not-dicom"},
       {"volume unknown format", octree("--volume ct.xyz"), 1, "ct.xyz"},
-      {"vesegment truncated input", "vesegment grow --input truncated.nrrd --start 100 --stop 0 --step 10 --objects 1 --output g.nrrd",
-       1, "truncated.nrrd"},
+      {"volume a device", octree("--volume /dev/zero"), 1, "/dev/zero"},
+      {"nrrd data file a FIFO", octree("--volume fifo-data.nhdr"), 1, "fifo.raw"},
+      {"vesegment truncated input",
+       "vesegment grow --input truncated.nrrd --start 100 --stop 0 --step 10 --objects 1 --output g.nrrd", 1,
+       "truncated.nrrd"},
+  };
+}
+
+std::vector<Case> labels_and_octree_cases() {
+  return {
       // Labels on another grid, or no labels at all
       {"labels on a smaller grid (octree)", octree("--labels labels-smaller-grid.nrrd"), 1, "labels-smaller-grid.nrrd"},
       {"labels on a shifted grid (render)", render("--labels labels-shifted-grid.nrrd"), 1, "labels-shifted-grid.nrrd"},
@@ -400,8 +420,15 @@ std::vector<Case> cases() {
       {"octree version 2", render("--octree version-2.veoct"), 1, "version-2.veoct"},
       {"octree empty", render("--octree empty.veoct"), 1, "empty.veoct"},
       {"octree missing", render("--octree no-such.veoct"), 1, "no-such.veoct"},
+      {"octree a FIFO", render("--octree fifo.veoct"), 1, "fifo.veoct"},
+      {"octree a folder", render("--octree folder.veoct"), 1, "folder.veoct"},
       {"octree of another scan", render("--octree other.veoct"), 1, "other.veoct"},
       {"octree without labels, labels given", render("--octree organ-only.veoct"), 1, "organ-only.veoct"},
+  };
+}
+
+std::vector<Case> json_cases() {
+  return {
       // Scene JSON
       {"scene broken JSON", render("--scene scene-broken.json"), 1, "scene-broken.json"},
       {"scene 17 surfaces", render("--scene scene-17-surfaces.json"), 1, "scene-17-surfaces.json"},
@@ -409,6 +436,8 @@ std::vector<Case> cases() {
       {"scene opacity 0", render("--scene scene-opacity.json"), 1, "scene-opacity.json"},
       {"scene threshold a string", render("--scene scene-string-threshold.json"), 1, "scene-string-threshold.json"},
       {"scene nested 200 deep", render("--scene scene-deep.json"), 1, "scene-deep.json"},
+      {"scene a FIFO", render("--scene fifo.json"), 1, "fifo.json"},
+      {"scene a folder", render("--scene folder.json"), 1, "folder.json"},
       {"scene an array", render("--scene scene-array.json"), 1, "scene-array.json"},
       // Camera path JSON
       {"camera broken JSON", render("--camera camera-broken.json"), 1, "camera-broken.json"},
@@ -449,6 +478,11 @@ std::vector<Case> cases() {
       {"fields label 0", octree("--fields fields-label-0.json"), 1, "fields-label-0.json"},
       {"fields unknown kind", octree("--fields fields-kind.json"), 1, "fields-kind.json"},
       {"fields box outside the scan", octree("--fields fields-box-outside.json"), 1, "field-outside.nrrd"},
+  };
+}
+
+std::vector<Case> command_line_cases() {
+  return {
       // Frames, sizes and other command-line mistakes
       {"frames beyond the path", render("--frames 5-9"), 2, "--frames 5-9"},
       {"frames reversed", render("--frames 2-1"), 2, "--frames 2-1"},
@@ -464,6 +498,7 @@ std::vector<Case> cases() {
       {"unknown option", render("--colour red"), 2, "--colour"},
       {"macro-cell 1", octree("--macro-cell 1"), 2, "--macro-cell"},
       {"required option missing", "vebuild-octree --output x.veoct", 2, "--volume"},
+      {"frames into a file, not a folder", render("--frames 0 --output ct.nrrd/frame_%04d.png"), 1, "ct.nrrd"},
       // Outputs that would replace an input
       {"render stats over the scene", render("--stats scene.json"), 2, "scene.json"},
       {"render frame over the camera path", render("--frames 1 --output camera.json"), 2, "camera.json"},
@@ -479,9 +514,8 @@ std::vector<Case> cases() {
   };
 }
 
-TEST_F(HostileInput, EveryCaseEndsWithTheDocumentedCodeAndOneLineNamingTheCulprit) {
-  const std::vector<Case> table = cases();
-  ASSERT_GE(table.size(), 40u);
+// Runs a table; the groups are separate tests so that each stays well inside ctest's timeout under sanitizers.
+void HostileInput::check(const std::vector<Case>& table) {
   const ::testing::TestResult& result = *::testing::UnitTest::GetInstance()->current_test_info()->result();
   int passed = 0;
   for (const Case& c : table) {
@@ -499,11 +533,35 @@ TEST_F(HostileInput, EveryCaseEndsWithTheDocumentedCodeAndOneLineNamingTheCulpri
     EXPECT_NE(line.find(c.culprit), std::string::npos) << "'" << line << "' does not name " << c.culprit;
     if (result.total_part_count() == parts_before) ++passed;
   }
-  // Each case's outputs must not exist either: a refused run writes nothing.
+  // A refused run writes nothing.
   for (const char* name : {"built.veoct", "g.nrrd", "m.nrrd", "p.json", "x.veoct"})
     EXPECT_FALSE(fs::exists(at(name))) << name << " was written by a failing run";
   EXPECT_FALSE(fs::exists(at("out")) && !fs::is_empty(at("out"))) << "a refused render wrote frames";
   std::printf("hostile inputs: %d of %zu cases passed\n", passed, table.size());
 }
+
+TEST(HostileInputTable, HoldsAtLeastFortyCases) {
+  const std::size_t n = volume_cases().size() + labels_and_octree_cases().size() + json_cases().size() +
+                        command_line_cases().size();
+  EXPECT_GE(n, 40u);
+  std::printf("hostile inputs: %zu cases in all\n", n);
+}
+
+// The control: the good inputs the cases start from do work, so each refusal is the changed input's doing.
+TEST_F(HostileInput, TheGoodInputsWork) {
+  for (const std::string& command :
+       {octree("--output ok.veoct"), render("--output ok/frame_%04d.png"),
+        std::string("vesegment markers --input ct.nrrd --markers markers.json --output ok-markers.nrrd"),
+        std::string("vepath --keyframes keyframes.json --frames 10 --output ok-path.json")}) {
+    const Result r = run(command);
+    EXPECT_EQ(r.code, 0) << command << "\n" << r.err;
+  }
+  EXPECT_TRUE(fs::exists(at("ok/frame_0002.png")));
+}
+
+TEST_F(HostileInput, MalformedVolumes) { check(volume_cases()); }
+TEST_F(HostileInput, MismatchedLabelsAndDamagedOctrees) { check(labels_and_octree_cases()); }
+TEST_F(HostileInput, MalformedAndOutOfRangeJson) { check(json_cases()); }
+TEST_F(HostileInput, CommandLineMistakesAndOverwrites) { check(command_line_cases()); }
 
 }  // namespace

@@ -8,12 +8,13 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <regex>
 #include <set>
 #include <string>
 #include <thread>
@@ -48,13 +49,14 @@ int run(const std::string& command) {
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
+// frame_NNNN.png, parsed by hand: std::regex trips GCC 12's -Wmaybe-uninitialized under the sanitizers.
 std::set<int> frames_on_disk(const fs::path& dir) {
-  static const std::regex name(R"(frame_(\d{4})\.png)");
   std::set<int> out;
   for (const auto& e : fs::directory_iterator(dir)) {
-    std::smatch m;
     const std::string f = e.path().filename().string();
-    if (std::regex_match(f, m, name)) out.insert(std::stoi(m[1].str()));
+    if (f.size() != 14 || f.compare(0, 6, "frame_") != 0 || f.compare(10, 4, ".png") != 0) continue;
+    if (!std::all_of(f.begin() + 6, f.begin() + 10, [](unsigned char c) { return std::isdigit(c); })) continue;
+    out.insert(std::stoi(f.substr(6, 4)));
   }
   return out;
 }

@@ -21,6 +21,8 @@ const std::string kTool = std::string(VE_TOOLS_DIR) + "/vesegment";
 const std::string kCt = std::string(VE_TESTDATA_DIR) + "/chest-cta/ct.nii.gz";
 const std::string kAorta = std::string(VE_TESTDATA_DIR) + "/chest-cta/ref-aorta.nii.gz";
 const std::string kAortaMarkers = std::string(VE_TESTDATA_DIR) + "/chest-cta/aorta-markers.json";
+// Placed by hand from the scan alone, with no reference mask in view (how: the file's description).
+const std::string kAortaMarkersHand = std::string(VE_TESTDATA_DIR) + "/chest-cta/aorta-markers-hand.json";
 
 struct Outcome {
   int code = -1;
@@ -82,6 +84,22 @@ TEST_F(Vesegment, AortaFromTheCommittedMarkersMatchesTheReference) {
   EXPECT_TRUE(rep["objects"][0]["bounding_box"].contains("world_min"));
   EXPECT_GT(rep["resources"]["peak_memory_mib"].get<double>(), 0.0);
   EXPECT_TRUE(rep["resources"].contains("wall_seconds"));
+}
+
+// Issue #3: markers a user places by looking at the scan only (aorta-markers.json is derived from ref-aorta itself,
+// which flatters it). ITK's MorphologicalWatershedFromMarkers reaches 0.83 here with 50 hand-placed markers.
+TEST_F(Vesegment, AortaFromHandPlacedMarkersMatchesTheReference) {
+  const Outcome r = run("markers --input " + kCt + " --markers " + kAortaMarkersHand + " --keep 1 --output " +
+                        path("aorta.nrrd") + " --report " + path("aorta.json"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const double d = dice_of(ve::read_volume(path("aorta.nrrd")), 1, ve::read_volume(kAorta));
+  std::printf("aorta Dice against ref-aorta, hand-placed markers: %.4f\n", d);
+  EXPECT_GE(d, 0.85);
+  const auto rep = nlohmann::json::parse(slurp(path("aorta.json")));
+  EXPECT_EQ(rep["marker_count"], 120);
+  EXPECT_EQ(rep["marker_conflict_voxels"], 0);
+  ASSERT_EQ(rep["objects"].size(), 1u);  // --keep 1
+  EXPECT_EQ(rep["objects"][0]["label"], 1);
 }
 
 // A tumour of radius 8 mm and 60 HU with noise, inserted in the right lung touching the chest wall (muscle of
