@@ -189,34 +189,39 @@ struct FieldSampler {
   }
 };
 
-// Which of the cell's 2x2x2 half-cells the trilinear interpolant of corners c (x fastest) can cross the threshold
-// in: bit h for the half-cell at offsets (h & 1, h >> 1 & 1, h >> 2 & 1). Exact, since the interpolant on each
-// half-cell is trilinear with its extremes at the half-cell's corners, whose values are lerps of c.
-inline unsigned straddling_halves(const float c[8], float threshold) {
-  float v[3][3][3];  // [z][y][x] at half-integer steps
-  for (int z = 0; z < 2; ++z)
-    for (int y = 0; y < 2; ++y) {
-      const float a = c[4 * z + 2 * y], b = c[4 * z + 2 * y + 1];
-      v[2 * z][2 * y][0] = a;
-      v[2 * z][2 * y][1] = 0.5f * (a + b);
-      v[2 * z][2 * y][2] = b;
+// The cell split into kSubcells^3 sub-cells: which of them the trilinear interpolant of corners c (x fastest) can
+// cross the threshold in, bit sx + kSubcells (sy + kSubcells sz). Exact, since the interpolant restricted to an
+// axis-aligned sub-box is trilinear again and takes its extremes at the sub-box's corners, whose values are
+// interpolated here at fractions i / kSubcells, exact in binary.
+constexpr int kSubcells = 4;
+inline uint64_t straddling_subcells(const float c[8], float threshold) {
+  constexpr int S = kSubcells;
+  float v[S + 1][S + 1][S + 1];  // [z][y][x]
+  for (int z = 0; z <= S; ++z) {
+    const float wz = static_cast<float>(z) / S;
+    float e[4];  // the four x-edges interpolated to this z: (y, x) = (0,0), (0,1), (1,0), (1,1)
+    for (int q = 0; q < 4; ++q) e[q] = c[q] + wz * (c[q + 4] - c[q]);
+    for (int y = 0; y <= S; ++y) {
+      const float wy = static_cast<float>(y) / S;
+      const float a = e[0] + wy * (e[2] - e[0]), b = e[1] + wy * (e[3] - e[1]);
+      for (int x = 0; x <= S; ++x) v[z][y][x] = a + (static_cast<float>(x) / S) * (b - a);
     }
-  for (int z = 0; z < 3; z += 2)
-    for (int x = 0; x < 3; ++x) v[z][1][x] = 0.5f * (v[z][0][x] + v[z][2][x]);
-  for (int y = 0; y < 3; ++y)
-    for (int x = 0; x < 3; ++x) v[1][y][x] = 0.5f * (v[0][y][x] + v[2][y][x]);
-  unsigned halves = 0;
-  for (int h = 0; h < 8; ++h) {
-    const int hx = h & 1, hy = (h >> 1) & 1, hz = (h >> 2) & 1;
-    float lo = v[hz][hy][hx], hi = lo;
-    for (int k = 1; k < 8; ++k) {
-      const float q = v[hz + ((k >> 2) & 1)][hy + ((k >> 1) & 1)][hx + (k & 1)];
-      lo = std::min(lo, q);
-      hi = std::max(hi, q);
-    }
-    if (lo <= threshold && threshold < hi) halves |= 1u << h;
   }
-  return halves;
+  // Per row of sub-cells, the min and max over each pair of lattice rows first, then across x.
+  uint64_t mask = 0;
+  for (int z = 0; z < S; ++z)
+    for (int y = 0; y < S; ++y) {
+      float lo[S + 1], hi[S + 1];
+      for (int x = 0; x <= S; ++x) {
+        const float q0 = v[z][y][x], q1 = v[z][y + 1][x], q2 = v[z + 1][y][x], q3 = v[z + 1][y + 1][x];
+        lo[x] = std::min(std::min(q0, q1), std::min(q2, q3));
+        hi[x] = std::max(std::max(q0, q1), std::max(q2, q3));
+      }
+      for (int x = 0; x < S; ++x)
+        if (std::min(lo[x], lo[x + 1]) <= threshold && threshold < std::max(hi[x], hi[x + 1]))
+          mask |= uint64_t{1} << (x + S * (y + S * z));
+    }
+  return mask;
 }
 
 // A cell contains the iso-surface at `threshold` when some corner is inside (> threshold) and some is not.

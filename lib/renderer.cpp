@@ -42,9 +42,9 @@ struct SurfaceRuntime {
   std::unique_ptr<std::atomic<uint8_t>[]> state;  // 0 unknown, 1 being written, 2 ready
   std::unique_ptr<CellEntry[]> entries;
   std::unique_ptr<uint64_t[]> bits;
-  // Per surface cell, which half-cells straddle the threshold (straddling_halves); only for macro-cells that have
+  // Per surface cell, which sub-cells straddle the threshold (straddling_subcells); only for macro-cells that have
   // surface cells, so the cache grows with the surface, not with the volume.
-  std::unique_ptr<std::unique_ptr<uint8_t[]>[]> halves;
+  std::unique_ptr<std::unique_ptr<uint64_t[]>[]> subcells;
   const ObjectFieldView* field() const { return tree ? &view : nullptr; }
 };
 
@@ -66,14 +66,14 @@ struct alignas(64) Scratch {
     double x0, y0, x1, y1;
   };
   std::vector<Rect> critical;
-  std::vector<uint8_t> foot;
+  std::vector<int> row_lo, row_hi;  // footprint hull per grid row
   std::vector<float> lattice;  // screen positions of a macro-cell's half-cell lattice points, made on demand
   std::vector<uint32_t> lattice_stamp;  // == stamp: that lattice point is projected for the current macro-cell
   uint32_t stamp = 0;
   int gx0 = 0, gy0 = 0, gw = 0, gh = 0;
   int64_t holes_detected = 0, holes_filled = 0;
   std::vector<uint64_t> bits;  // for entries computed without being stored
-  std::vector<uint8_t> halves;
+  std::vector<uint64_t> halves;
   std::vector<Ray<float>> rays;  // the current tile's pixel rays
   PixelRect ray_rect{0, 0, 0, 0};
   int64_t local_rays = 0, macro_cells = 0;
@@ -150,7 +150,7 @@ void Renderer::Impl::setup_scene(const Scene& sc, const std::string& path) {
     r.state.reset(new std::atomic<uint8_t>[r.slots]());
     r.entries.reset(new CellEntry[r.slots]);
     r.bits.reset(new uint64_t[r.slots * static_cast<std::size_t>(words_per_cell)]);
-    r.halves.reset(new std::unique_ptr<uint8_t[]>[r.slots]);
+    r.subcells.reset(new std::unique_ptr<uint64_t[]>[r.slots]);
   }
 }
 
@@ -174,25 +174,25 @@ struct Engine {
 
   // ---- surface cells of a macro-cell (cached) ----
   // The cached entry, or one computed into `tmp` (words_per_cell words) when another thread is storing it.
-  const CellEntry* entry(SurfaceRuntime& s, std::size_t slot, const Int3& m, uint64_t* tmp, uint8_t* tmp_halves,
-                         const uint64_t*& bits, const uint8_t*& halves, CellEntry& local) {
+  const CellEntry* entry(SurfaceRuntime& s, std::size_t slot, const Int3& m, uint64_t* tmp, uint64_t* tmp_halves,
+                         const uint64_t*& bits, const uint64_t*& halves, CellEntry& local) {
     const std::size_t words = static_cast<std::size_t>(R.words_per_cell);
     const std::size_t cells_per_macro = static_cast<std::size_t>(n) * static_cast<std::size_t>(n) * static_cast<std::size_t>(n);
     if (s.state[slot].load(std::memory_order_acquire) == 2) {
       bits = &s.bits[slot * words];
-      halves = s.halves[slot].get();
+      halves = s.subcells[slot].get();
       return &s.entries[slot];
     }
     std::fill(tmp, tmp + words, uint64_t{0});
-    std::fill(tmp_halves, tmp_halves + cells_per_macro, uint8_t{0});
+    std::fill(tmp_halves, tmp_halves + cells_per_macro, uint64_t{0});
     compute_entry(s, m, local, tmp, tmp_halves);
     uint8_t expected = 0;
     if (s.state[slot].compare_exchange_strong(expected, 1, std::memory_order_acq_rel)) {
       s.entries[slot] = local;
       std::memcpy(&s.bits[slot * words], tmp, words * sizeof(uint64_t));
       if (!local.empty()) {
-        s.halves[slot].reset(new uint8_t[cells_per_macro]);
-        std::memcpy(s.halves[slot].get(), tmp_halves, cells_per_macro);
+        s.subcells[slot].reset(new uint64_t[cells_per_macro]);
+        std::memcpy(s.subcells[slot].get(), tmp_halves, cells_per_macro * sizeof(uint64_t));
       }
       s.state[slot].store(2, std::memory_order_release);
     }
@@ -201,7 +201,7 @@ struct Engine {
     return &local;
   }
 
-  void compute_entry(const SurfaceRuntime& s, const Int3& m, CellEntry& e, uint64_t* bits, uint8_t* halves) const {
+  void compute_entry(const SurfaceRuntime& s, const Int3& m, CellEntry& e, uint64_t* bits, uint64_t* halves) const {
     uint8_t lo[3] = {255, 255, 255}, hi[3] = {0, 0, 0};
     const int64_t i0 = int64_t(m[0]) * n, j0 = int64_t(m[1]) * n, k0 = int64_t(m[2]) * n;
     const int nx = std::min<int64_t>(n, cells[0] - i0), ny = std::min<int64_t>(n, cells[1] - j0),
@@ -214,7 +214,7 @@ struct Engine {
           if (!is_surface_cell(c, s.threshold)) continue;
           const int bit = x + n * (y + n * z);
           bits[bit >> 6] |= uint64_t{1} << (bit & 63);
-          halves[bit] = static_cast<uint8_t>(straddling_halves(c, s.threshold));
+          if (R.options.footprint && R.options.footprint_subcells > 1) halves[bit] = straddling_subcells(c, s.threshold);
           const uint8_t p[3] = {uint8_t(x), uint8_t(y), uint8_t(z)};
           for (int a = 0; a < 3; ++a) {
             lo[a] = std::min(lo[a], p[a]);
@@ -296,7 +296,7 @@ struct Engine {
   struct ActiveSurface {
     int index;
     const uint64_t* bits;
-    const uint8_t* halves;
+    const uint64_t* halves;
   };
   enum class Visit { NotNeeded, Hit, Blank };
 
@@ -388,7 +388,7 @@ struct Engine {
       SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(si)];
       const std::size_t slot = s.tree ? static_cast<std::size_t>(cursor[si]) : static_cast<std::size_t>(R.octree.levels()[0].linear(m));
       const uint64_t* bits = nullptr;
-      const uint8_t* halves = nullptr;
+      const uint64_t* halves = nullptr;
       const CellEntry* e = entry(s, slot, m, sc.bits.data() + words * static_cast<std::size_t>(nact),
                                  sc.halves.data() + cells_per_macro * static_cast<std::size_t>(nact), bits, halves, locals[nact]);
       if (e->empty()) {
@@ -452,7 +452,13 @@ struct Engine {
       return;
     }
     build_grid(rect, sc);
-    if (R.options.footprint) cull_to_footprint(m, box, act, nact, sc);
+    if (R.options.footprint) {
+      switch (R.options.footprint_subcells) {
+        case 1: cull_to_footprint<1>(m, box, act, nact, sc); break;
+        case 2: cull_to_footprint<2>(m, box, act, nact, sc); break;
+        default: cull_to_footprint<kSubcells>(m, box, act, nact, sc); break;
+      }
+    }
     ScanOrder order = ScanOrder::LeftToRight;
     const bool est = R.options.est && est_setup(m, box, act, nact, sc, order);
     scan_grid(est, order, sc, cast);
@@ -481,15 +487,32 @@ struct Engine {
   }
 
   // A local ray can only hit the surface where the trilinear interpolant straddles the threshold, so pixels outside
-  // the projections of such places need no local ray in this macro-cell. Exact, unlike EST: the interpolant
-  // restricted to an axis-aligned sub-box is trilinear again and takes its extremes at the sub-box's corners, so
-  // each surface cell is split into 2x2x2 half-cells and only the half-cells whose corners straddle the threshold
-  // are projected (the rectangle around their 8 projected corners). Half-cells cut the footprint's overhang around
-  // a sheet seen at an angle by about half; the lattice of half-cell corners is projected lazily, once per
-  // macro-cell.
+  // the projections of such places need no local ray in this macro-cell. Exact, unlike EST: each surface cell is
+  // split into kSubcells^3 sub-cells (straddling_subcells, cached with the cell mask), and only the straddling
+  // ones are projected, each as the rectangle around its 8 projected corners. Finer sub-cells shrink the
+  // footprint's overhang around a sheet seen at an angle in proportion; the sub-cell lattice is projected lazily.
+  // The cached kSubcells^3 mask coarsened to S^3 sub-cells: a coarse sub-cell straddles exactly when one of the
+  // fine ones inside it does (they tile it, and the interpolant is continuous).
+  template <int S>
+  static uint64_t coarsen_subcells(uint64_t fine) {
+    if constexpr (S == kSubcells) {
+      return fine;
+    } else {
+      constexpr int r = kSubcells / S;
+      uint64_t coarse = 0;
+      for (; fine; fine &= fine - 1) {
+        const int f = std::countr_zero(fine);
+        const int cx = (f % kSubcells) / r, cy = (f / kSubcells % kSubcells) / r, cz = (f / (kSubcells * kSubcells)) / r;
+        coarse |= uint64_t{1} << (cx + S * (cy + S * cz));
+      }
+      return coarse;
+    }
+  }
+
+  template <int S>
   void cull_to_footprint(const Int3& m, const IBox& box, const ActiveSurface* act, int nact, Scratch& sc) {
-    const int lx = 2 * (box.hi[0] - box.lo[0]) + 1, ly = 2 * (box.hi[1] - box.lo[1]) + 1,
-              lz = 2 * (box.hi[2] - box.lo[2]) + 1;
+    const int lx = S * (box.hi[0] - box.lo[0]) + 1, ly = S * (box.hi[1] - box.lo[1]) + 1,
+              lz = S * (box.hi[2] - box.lo[2]) + 1;
     const std::size_t points = static_cast<std::size_t>(lx * ly * lz);
     if (sc.lattice.size() < points * 2) sc.lattice.resize(points * 2);
     if (sc.lattice_stamp.size() < points) sc.lattice_stamp.resize(points, 0);
@@ -497,11 +520,12 @@ struct Engine {
       std::fill(sc.lattice_stamp.begin(), sc.lattice_stamp.end(), 0u);
       sc.stamp = 1;
     }
+    constexpr double step = 1.0 / S;
     auto screen = [&](int qx, int qy, int qz) -> const float* {
       const std::size_t at = static_cast<std::size_t>((qz * ly + qy) * lx + qx);
       if (sc.lattice_stamp[at] != sc.stamp) {
         sc.lattice_stamp[at] = sc.stamp;
-        const double p[3] = {box.lo[0] + 0.5 * qx, box.lo[1] + 0.5 * qy, box.lo[2] + 0.5 * qz};
+        const double p[3] = {box.lo[0] + step * qx, box.lo[1] + step * qy, box.lo[2] + step * qz};
         double c[3];
         F.proj.to_camera(p, c);
         sc.lattice[2 * at] = static_cast<float>(F.proj.screen_x(c));
@@ -509,20 +533,29 @@ struct Engine {
       }
       return &sc.lattice[2 * at];
     };
-    sc.foot.assign(sc.face.size(), 0);
+    // Per grid row, the hull [row_lo, row_hi] of the sub-cell rectangles on it: a superset of their union, so still
+    // exact, and two stores per row and rectangle instead of filling every pixel of heavily overlapping rectangles.
+    sc.row_lo.assign(static_cast<std::size_t>(sc.gh), sc.gw);
+    sc.row_hi.assign(static_cast<std::size_t>(sc.gh), -1);
     const int32_t ox = m[0] * n, oy = m[1] * n, oz = m[2] * n;
     constexpr float margin = 1e-3f;
     for (int32_t z = box.lo[2]; z < box.hi[2]; ++z)
       for (int32_t y = box.lo[1]; y < box.hi[1]; ++y)
         for (int32_t x = box.lo[0]; x < box.hi[0]; ++x) {
           const int bit = (x - ox) + n * ((y - oy) + n * (z - oz));
-          unsigned halves = 0;  // bit h: half-cell (h & 1, h >> 1 & 1, h >> 2 & 1) straddles some threshold
-          for (int i = 0; i < nact; ++i)
-            if ((act[i].bits[bit >> 6] >> (bit & 63)) & 1) halves |= act[i].halves[bit];
-          for (int h = 0; h < 8; ++h) {
-            if (!((halves >> h) & 1)) continue;
-            const int bx = 2 * (x - box.lo[0]) + (h & 1), by = 2 * (y - box.lo[1]) + ((h >> 1) & 1),
-                      bz = 2 * (z - box.lo[2]) + ((h >> 2) & 1);
+          uint64_t subs = 0;
+          if constexpr (S == 1) {  // the cell itself; no sub-cell masks are made for this setting
+            for (int i = 0; i < nact && !subs; ++i) subs = (act[i].bits[bit >> 6] >> (bit & 63)) & 1;
+          } else {
+            for (int i = 0; i < nact; ++i)
+              if ((act[i].bits[bit >> 6] >> (bit & 63)) & 1) subs |= act[i].halves[bit];
+            subs = coarsen_subcells<S>(subs);
+          }
+          while (subs) {
+            const int h = std::countr_zero(subs);
+            subs &= subs - 1;
+            const int bx = S * (x - box.lo[0]) + h % S, by = S * (y - box.lo[1]) + (h / S) % S,
+                      bz = S * (z - box.lo[2]) + h / (S * S);
             float x0 = 1e30f, y0 = 1e30f, x1 = -1e30f, y1 = -1e30f;
             for (int k = 0; k < 8; ++k) {
               const float* q = screen(bx + (k & 1), by + ((k >> 1) & 1), bz + ((k >> 2) & 1));
@@ -535,12 +568,23 @@ struct Engine {
             const int px1 = std::min(sc.gw - 1, static_cast<int>(std::floor(x1 - 0.5f + margin)) - sc.gx0);
             const int py0 = std::max(0, static_cast<int>(std::ceil(y0 - 0.5f - margin)) - sc.gy0);
             const int py1 = std::min(sc.gh - 1, static_cast<int>(std::floor(y1 - 0.5f + margin)) - sc.gy0);
-            for (int py = py0; py <= py1; ++py)
-              std::fill(sc.foot.begin() + py * sc.gw + px0, sc.foot.begin() + py * sc.gw + std::max(px0, px1 + 1), uint8_t{1});
+            if (px0 > px1) continue;
+            for (int py = py0; py <= py1; ++py) {
+              sc.row_lo[static_cast<std::size_t>(py)] = std::min(sc.row_lo[static_cast<std::size_t>(py)], px0);
+              sc.row_hi[static_cast<std::size_t>(py)] = std::max(sc.row_hi[static_cast<std::size_t>(py)], px1);
+            }
           }
         }
-    for (std::size_t i = 0; i < sc.face.size(); ++i)
-      if (!sc.foot[i]) sc.face[i] = 0;
+    for (int py = 0; py < sc.gh; ++py) {
+      uint8_t* row = sc.face.data() + static_cast<std::size_t>(py) * static_cast<std::size_t>(sc.gw);
+      const int lo = sc.row_lo[static_cast<std::size_t>(py)], hi = sc.row_hi[static_cast<std::size_t>(py)];
+      if (hi < lo) {
+        std::fill(row, row + sc.gw, uint8_t{0});
+        continue;
+      }
+      std::fill(row, row + lo, uint8_t{0});
+      std::fill(row + hi + 1, row + sc.gw, uint8_t{0});
+    }
   }
 
   // ---- early scan line termination (section 5.2; criteria in est.h) ----
@@ -716,6 +760,22 @@ struct Engine {
     sc.queue.clear();
     for (int i = 0; i < gw * gh; ++i)
       if (sc.status[static_cast<std::size_t>(i)] == kHit) sc.queue.push_back(i);
+    if (sc.queue.empty() && !R.options.est_after_hit) {
+      // Under the first-blank rule a macro-cell without a single hit may have stopped every line before its sheet:
+      // nothing to grow from, so its skipped pixels are all cast.
+      for (int i = 0; i < gw * gh; ++i) {
+        const std::size_t ni = static_cast<std::size_t>(i);
+        if (sc.status[ni] != kSkipped) continue;
+        ++sc.holes_detected;
+        const uint8_t f = sc.face[ni];
+        const Visit v = cast(gx0 + i % gw, gy0 + i / gw, (f - 1) / 2, (f - 1) % 2);
+        sc.status[ni] = v == Visit::Hit ? kHit : kDone;
+        if (v == Visit::Hit) {
+          ++sc.holes_filled;
+          sc.queue.push_back(i);
+        }
+      }
+    }
     for (std::size_t qi = 0; qi < sc.queue.size(); ++qi) {
       const int gi = sc.queue[qi];
       const int gxl = gi % gw, gyl = gi / gw;
@@ -1031,7 +1091,12 @@ Renderer::Renderer(const Volume& scan, const Volume* labels, const Octree& octre
 Renderer::~Renderer() = default;
 void Renderer::set_scene(const Scene& scene, const std::string& path) { impl_->setup_scene(scene, path); }
 const RenderOptions& Renderer::options() const { return impl_->options; }
-void Renderer::set_options(const RenderOptions& o) { impl_->options = o; }
+void Renderer::set_options(const RenderOptions& o) {
+  // The cached sub-cell masks are only made when a sub-cell footprint is on: a change there empties the caches.
+  const bool refill = o.footprint != impl_->options.footprint || o.footprint_subcells != impl_->options.footprint_subcells;
+  impl_->options = o;
+  if (refill) impl_->setup_scene(impl_->scene, "scene");
+}
 FrameStats Renderer::render(const CameraFrame& camera, FrameImages& out) { return impl_->render(camera, out); }
 
 }  // namespace ve

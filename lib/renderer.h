@@ -27,6 +27,7 @@ struct RenderOptions {
   int tile_size = 32;    // pixels; tiles are the unit of parallel work
   bool depth_any = false;  // depth of the first hit of any surface rather than of the first opaque one
   bool footprint = true;   // rasterize only the projections of surface cells (exact; our addition)
+  int footprint_subcells = 2;  // 1, 2 or 4: the footprint from cells, half-cells or quarter-cells that straddle
   bool est = false;        // early scan line termination (section 5.2)
   bool hole_fill = false;  // recover pixels EST left wrongly blank
   bool est_after_hit = true;  // a line stops only at a blank after a hit (false: the paper's first blank)

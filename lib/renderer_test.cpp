@@ -44,8 +44,9 @@ void expect_no_nan(const FrameImages& img) {
 }
 
 FrameImages render(const Volume& v, const Volume* labels, const Octree& t, const Scene& s, const CameraFrame& c,
-                   Method m, Intersection x = Intersection::Exact, int size = 96, FrameStats* stats = nullptr) {
-  RenderOptions o;
+                   Method m, Intersection x = Intersection::Exact, int size = 96, FrameStats* stats = nullptr,
+                   const RenderOptions& base = {}) {
+  RenderOptions o = base;
   o.method = m;
   o.intersection = x;
   o.threads = 2;
@@ -72,13 +73,19 @@ Scene one_surface(double threshold, uint32_t object = 0, float opacity = 1) {
 // Cell-based and conventional casting visit the same cells with the same intersection arithmetic.
 void expect_cell_equals_conventional(const Volume& v, const Volume* labels, const Octree& t, const Scene& s,
                                      const CameraFrame& c, int size = 96, const char* what = "") {
-  const auto a = render(v, labels, t, s, c, Method::Cell, Intersection::Exact, size);
   const auto b = render(v, labels, t, s, c, Method::Conventional, Intersection::Exact, size);
-  expect_no_nan(a);
-  const Agreement g = compare(a, b, 1e-4, 1);
-  EXPECT_EQ(g.id_mismatch, 0) << what;
-  EXPECT_EQ(g.depth_mismatch, 0) << what << " max depth difference " << g.max_depth_diff;
-  EXPECT_EQ(g.color_mismatch, 0) << what;
+  // Every exact setting of the cell method: no footprint, and footprints from cells, half- and quarter-cells.
+  for (int variant = 0; variant < 4; ++variant) {
+    RenderOptions o;
+    o.footprint = variant > 0;
+    o.footprint_subcells = variant == 3 ? 4 : variant;
+    const auto a = render(v, labels, t, s, c, Method::Cell, Intersection::Exact, size, nullptr, o);
+    expect_no_nan(a);
+    const Agreement g = compare(a, b, 1e-4, 1);
+    EXPECT_EQ(g.id_mismatch, 0) << what << ", footprint variant " << variant;
+    EXPECT_EQ(g.depth_mismatch, 0) << what << ", footprint variant " << variant << ": max depth difference " << g.max_depth_diff;
+    EXPECT_EQ(g.color_mismatch, 0) << what << ", footprint variant " << variant;
+  }
 }
 
 Grid cube_grid(int64_t n, double spacing = 1.0) {

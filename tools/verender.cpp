@@ -63,7 +63,7 @@ int main(int argc, char** argv) {
   std::string volume_path, labels_path, octree_path, scene_path, camera_path, size = "512x512", output;
   std::string frames_spec, shard, method = "cell", intersection = "exact", stats_path, depth_pattern, ids_pattern,
                                   rays_pattern, est = "off", hole_fill = "off", footprint = "on", est_rule = "after-hit";
-  int threads = 0, tile = 32;
+  int threads = 0, tile = 32, footprint_subcells = 2;
   bool depth_any = false;
   app.add_option("--volume", volume_path, "The scan")->required();
   app.add_option("--labels", labels_path, "Label volume the octree was built with");
@@ -88,6 +88,10 @@ int main(int argc, char** argv) {
   app.add_option("--est", est, "Early scan line termination (section 5.2): on | off")->check(CLI::IsMember({"on", "off"}));
   app.add_option("--footprint", footprint, "Cast local rays only inside the projections of surface cells: on | off")
       ->check(CLI::IsMember({"on", "off"}));
+  app.add_option("--footprint-subcells", footprint_subcells,
+                 "Footprint from the cells (1), half-cells (2) or quarter-cells (4) that straddle a threshold: finer "
+                 "casts fewer local rays but projects more")
+      ->check(CLI::IsMember({1, 2, 4}))->capture_default_str();
   app.add_option("--est-rule", est_rule, "after-hit: a scan line stops at a blank pixel after a hit; first-blank: at "
                                          "the first blank pixel, as the paper words it")
       ->check(CLI::IsMember({"after-hit", "first-blank"}));
@@ -121,6 +125,7 @@ int main(int argc, char** argv) {
     opt.depth_any = depth_any;
     opt.est = est == "on";
     opt.footprint = footprint == "on";
+    opt.footprint_subcells = footprint_subcells;
     opt.est_after_hit = est_rule == "after-hit";
     opt.hole_fill = hole_fill == "on";
     ve::Renderer renderer(scan, lp, octree, scene, opt, scene_path);
