@@ -414,17 +414,10 @@ TEST(Nifti, MalformedFilesAreRefusedWithTheFileName) {
   expect_input_error([&] { read_nifti(dir.file("missing.nii")); }, "missing.nii", "no such file");
 }
 
-TEST(Nifti, ChestCtaReadsFast) {
+// The read time is a benchmark (volume_io_bench.cpp, BM_ReadChestCta), not a test.
+TEST(Nifti, ChestCtaReadsWithItsHeadersGrid) {
   const std::string path = std::string(VE_TESTDATA_DIR) + "/chest-cta/ct.nii.gz";
-  // The best of three: the first warms the page cache, and the machine may be busy with other work.
-  Volume v;
-  double seconds = 1e9;
-  for (int run = 0; run < 3; ++run) {
-    const auto t0 = std::chrono::steady_clock::now();
-    v = read_nifti(path);
-    seconds = std::min(seconds, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-  }
-  std::printf("chest-cta/ct.nii.gz: %s, %s, read in %.3f s\n", v.grid().describe().c_str(), scalar_name(v.type()), seconds);
+  const Volume v = read_nifti(path);
   EXPECT_EQ(v.type(), ScalarType::Int16);
   EXPECT_EQ(v.grid().size, (std::array<int64_t, 3>{120, 126, 164}));
   for (int a = 0; a < 3; ++a) EXPECT_NEAR(v.grid().spacing[a], 1.5, 1e-6);
@@ -433,9 +426,6 @@ TEST(Nifti, ChestCtaReadsFast) {
   const auto [lo, hi] = v.value_range();
   EXPECT_EQ(lo, -1078);
   EXPECT_EQ(hi, 3343);
-#if !defined(__SANITIZE_ADDRESS__)
-  EXPECT_LT(seconds, 0.5);
-#endif
 }
 
 }  // namespace

@@ -37,6 +37,7 @@ void BM_Frame(benchmark::State& state) {
   o.threads = 1;
   o.est = state.range(1) != 0;
   o.hole_fill = o.est;
+  o.footprint_subcells = static_cast<int>(state.range(2));
   ve::Renderer r(f.scan, nullptr, f.octree, scene, o);
   ve::FrameImages img;
   img.width = img.height = 512;
@@ -44,7 +45,17 @@ void BM_Frame(benchmark::State& state) {
   for (auto _ : state) st = r.render(f.camera, img);
   state.counters["local_rays_per_pixel"] = st.local_rays_per_pixel;
   state.SetLabel(o.method == ve::Method::Cell ? (o.est ? "cell+est" : "cell") : "conventional");
+  state.counters["footprint_subcells"] = static_cast<double>(o.footprint_subcells);
 }
-BENCHMARK(BM_Frame)->Args({0, 0})->Args({0, 1})->Args({1, 0})->Unit(benchmark::kMillisecond)->MinTime(2.0);
+// Arguments: method (0 cell, 1 conventional), EST, footprint sub-cells per axis.
+BENCHMARK(BM_Frame)
+    ->Args({0, 0, 1})
+    ->Args({0, 0, 2})
+    ->Args({0, 0, 4})
+    ->Args({0, 1, 2})
+    ->Args({0, 1, 4})
+    ->Args({1, 0, 2})
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2.0);
 
 }  // namespace

@@ -90,12 +90,15 @@ python3 "$here/scripts/summarize_stats.py" "${rows[@]}" > "$out/bench-frames.csv
 rm -f "$out/threshold-change.txt"
 
 if [[ $peers == 1 ]]; then
+  # A writable copy; its camera finder looks for the scans in ../../data, which the bundled testdata provides.
   work=$(mktemp -d)
-  cp -r "$here/../shared/peers/render" "$work/render"
-  chmod -R u+w "$work/render"
-  (cd "$work/render" && CTA="$here/testdata/chest-cta/ct.nii.gz" LIDC="$here/testdata/lidc-chest/ct.nrrd" ./run.sh) \
+  mkdir -p "$work/peers"
+  cp -r "$here/../shared/peers/render" "$work/peers/render"
+  chmod -R u+w "$work/peers/render"
+  ln -s "$here/testdata" "$work/data"
+  (cd "$work/peers/render" && BUILD="$work/build" WORK="$work/work" CTA="$here/testdata/chest-cta/ct.nii.gz" LIDC="$here/testdata/lidc-chest/ct.nrrd" ./run.sh) \
     > "$out/peers.log" 2>&1 || echo "peers run failed, see $out/peers.log" >&2
-  cp "$work/render/results/raw.tsv" "$out/peers-raw.tsv" 2>/dev/null || true
+  cp "$work/peers/render/results/raw.tsv" "$out/peers-raw.tsv" 2>/dev/null || true
   python3 - "$out/peers-raw.tsv" >> "$out/bench-frames.md" <<'PY'
 import sys
 rows = [dict(kv.split("=", 1) for kv in line.rstrip("\n").split("\t")) for line in open(sys.argv[1]) if line.strip()]

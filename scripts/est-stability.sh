@@ -68,9 +68,10 @@ for n in $sizes; do
     printf '{"surfaces": [{"object": 0, "threshold": %s}]}\n' "$thr" > "$out/scene-$g.json"
     size=256x256
     [[ $cam == trachea ]] && size=512x512
-    for cfg in off on-nofill on-fill firstblank-fill; do
+    for cfg in off on-nofill on-fill firstblank-fill quarter-on-fill; do
       case $cfg in
         off) flags=(--est off) ;;
+        quarter-on-fill) flags=(--est on --hole-fill on --footprint-subcells 4) ;;
         on-nofill) flags=(--est on --hole-fill off) ;;
         on-fill) flags=(--est on --hole-fill on) ;;
         firstblank-fill) flags=(--est on --hole-fill on --est-rule first-blank) ;;
@@ -116,7 +117,7 @@ with open(out + "/est-stability.md", "w") as f:
         f.write("| %d | %s | %s | %.3f | %.1f | %d | %d | %.4f |\n" % (n, cfg, cams, sum(a["rays"]) / len(a["rays"]), t,
                 a["holes"], a["wrong"], 100.0 * a["wrong"] / a["pixels"]))
 with open(out + "/chart.dat", "w") as f:
-    for cfg in ("off", "on-nofill", "on-fill", "firstblank-fill"):
+    for cfg in ("off", "on-nofill", "on-fill", "firstblank-fill", "quarter-on-fill"):
         f.write("# %s\n" % cfg)
         for (n, c, cams), a in agg.items():
             if c == cfg and cams == "trachea":
@@ -132,11 +133,13 @@ set xlabel "macro-cell size N"; set ylabel "local rays per pixel"; set key top l
 plot "$out/chart.dat" index 0 using 1:2 with linespoints title "EST off", \\
      "" index 1 using 1:2 with linespoints title "EST, no recovery", \\
      "" index 2 using 1:2 with linespoints title "EST + recovery", \\
-     "" index 3 using 1:2 with linespoints title "first-blank rule + recovery"
+     "" index 3 using 1:2 with linespoints title "first-blank rule + recovery", \\
+     "" index 4 using 1:2 with linespoints title "EST + recovery, quarter-cell footprint"
 set ylabel "pixels wrong against EST off (%)"; set logscale y; set yrange [1e-5:*]
 plot "$out/chart.dat" index 1 using 1:(\$3 > 0 ? \$3 : 1e-5) with linespoints title "EST, no recovery", \\
      "" index 2 using 1:(\$3 > 0 ? \$3 : 1e-5) with linespoints title "EST + recovery", \\
-     "" index 3 using 1:(\$3 > 0 ? \$3 : 1e-5) with linespoints title "first-blank rule + recovery"
+     "" index 3 using 1:(\$3 > 0 ? \$3 : 1e-5) with linespoints title "first-blank rule + recovery", \\
+     "" index 4 using 1:(\$3 > 0 ? \$3 : 1e-5) with linespoints title "EST + recovery, quarter-cell footprint"
 unset multiplot
 EOF2
 fi

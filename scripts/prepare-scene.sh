@@ -4,7 +4,7 @@
 #
 #   scripts/prepare-scene.sh chest-cta|lidc OUTDIR [FRAMES] [BUILD]
 #
-# chest-cta: aorta by watershed-from-markers (testdata/chest-cta/aorta-markers.json), heart and pulmonary arteries by
+# chest-cta: aorta by watershed-from-markers (testdata/chest-cta/aorta-markers-hand.json), heart and pulmonary arteries by
 #   competitive threshold growing from one seed, the airway wall at -500 HU, the path from vepath along the trachea.
 # lidc: the three biggest objects grown from 160 down to 110 (contrast vessels and bone in this windowed scan), the
 #   wall at 20, the path from the peers' endoscopic camera moved 10 mm along its view (the trachea is a clean tube for
@@ -21,7 +21,7 @@ mkdir -p "$out"
 case $data in
   chest-cta)
     ct=$here/testdata/chest-cta/ct.nii.gz
-    "$bin/vesegment" markers --input "$ct" --markers "$here/testdata/chest-cta/aorta-markers.json" --keep 1 \
+    "$bin/vesegment" markers --input "$ct" --markers "$here/testdata/chest-cta/aorta-markers-hand.json" --keep 1 \
       --output "$out/aorta.nrrd" --report "$out/aorta-report.json"
     "$bin/vesegment" grow --input "$ct" --start 300 --stop 150 --step 10 --seeds "$here/testdata/chest-cta/blood-pool-seed.json" \
       --output "$out/blood-pool.nrrd" --report "$out/blood-pool-report.json"

@@ -4,7 +4,8 @@
 #   scripts/run-fuzzers.sh DIR CORPUS SECONDS [TARGET...]
 # The fuzzers grow their corpus as they go; they work on a copy in a temporary folder so that the committed seeds
 # stay small. Findings are kept in $FUZZ_ARTIFACTS (default DIR/../fuzz-artifacts), one folder per target, to be
-# reproduced with `DIR/TARGET FILE`.
+# reproduced with `DIR/TARGET FILE`. With FUZZ_KEEP_CORPUS=FOLDER the grown corpus of each target is copied to
+# FOLDER/<target>/ before the temporary folder goes, to pick new seeds from.
 set -euo pipefail
 
 if [[ $# -lt 3 ]]; then
@@ -53,6 +54,10 @@ for t in "${targets[@]}"; do
     -artifact_prefix="$artifacts/$t/" "$work/$t" >"$log" 2>&1 || status=$?
   found=$(find "$artifacts/$t" -maxdepth 1 -type f \( -name 'crash-*' -o -name 'leak-*' -o -name 'timeout-*' \
     -o -name 'oom-*' \) -newer "$stamp" 2>/dev/null | head -n 5)
+  if [[ -n "${FUZZ_KEEP_CORPUS:-}" ]]; then
+    mkdir -p "$FUZZ_KEEP_CORPUS/$t"
+    cp -R "$work/$t/." "$FUZZ_KEEP_CORPUS/$t/"
+  fi
   runs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -n 1)
   cov=$(grep -o 'cov: [0-9]*' "$log" | tail -n 1 || true)
   if [[ $status -ne 0 || -n "$found" ]]; then

@@ -3,7 +3,7 @@
 #
 # 1. Perturbation: every marker moved by a random offset of up to S voxels on each axis (S = 0, 1, 2) and Gaussian
 #    noise of SD N HU added to the scan (N = 0, 25, 50, 100), a few trials each, for
-#      - the aorta of chest-cta from testdata/chest-cta/aorta-markers.json, Dice against ref-aorta.nii.gz;
+#      - the aorta of chest-cta from testdata/chest-cta/aorta-markers-hand.json, Dice against ref-aorta.nii.gz;
 #      - a synthetic tumour (r 8 mm, 60 HU, noise 15 HU) in the right lung touching the chest wall, with markers in
 #        the lung around it and a competitor in the wall, Dice against the inserted sphere.
 #    -> stability.tsv and stability.png (Dice against the marker shift, one line per noise level).
@@ -38,7 +38,7 @@ work="$out/work"
 mkdir -p "$work"
 ct=testdata/chest-cta/ct.nii.gz
 ref=testdata/chest-cta/ref-aorta.nii.gz
-aorta_markers=testdata/chest-cta/aorta-markers.json
+aorta_markers=testdata/chest-cta/aorta-markers-hand.json
 
 dice() { "$tool" dice "$@" | jq -r .dice; }
 

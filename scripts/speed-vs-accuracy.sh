@@ -35,21 +35,17 @@ render() {  # name, then verender options
     --output "$out/$name/c_%04d.png" --depth "$out/$name/d_%04d.exr" --stats "$out/$name/stats.json" "$@"
 }
 render reference --octree "$out/octree-4.veoct" --method reference
-echo "name,method,intersection,n,est,time_ms_median,cpu_ms_median,depth_mean_mm,depth_max_mm,wrong_percent,psnr" > "$out/speed-vs-accuracy.csv"
-for method in cell conventional; do
-  for x in exact neubauer linear; do
-    for n in 2 4 8; do
-      for est in off on; do
-        [[ $method == conventional && ( $n != 4 || $est == on ) ]] && continue
-        name=$method-$x-n$n-est$est
-        echo "== $name" >&2
-        render "$name" --octree "$out/octree-$n.veoct" --method $method --intersection $x --est $est --hole-fill $est
-        "$bin/vecompare" --quiet --depth-tolerance-mm 0.01 --no-ssim "$out/reference/d_%04d.exr" "$out/$name/d_%04d.exr" \
-          --json "$out/$name/depth.json" || true
-        "$bin/vecompare" --quiet --no-ssim "$out/reference/c_%04d.png" "$out/$name/c_%04d.png" --json "$out/$name/colour.json" || true
-        python3 - "$out/$name" "$name" "$method" "$x" "$n" "$est" >> "$out/speed-vs-accuracy.csv" <<'PY'
+echo "name,method,intersection,n,est,footprint_subcells,time_ms_median,cpu_ms_median,local_rays_per_pixel,depth_mean_mm,depth_max_mm,wrong_percent,psnr" > "$out/speed-vs-accuracy.csv"
+measure() {  # name, method, intersection, n, est, fp, then verender options
+  local name=$1 method=$2 x=$3 n=$4 est=$5 fp=$6; shift 6
+  echo "== $name" >&2
+  render "$name" --octree "$out/octree-$n.veoct" --method "$method" --intersection "$x" --est "$est" --hole-fill "$est" "$@"
+  "$bin/vecompare" --quiet --depth-tolerance-mm 0.01 --no-ssim "$out/reference/d_%04d.exr" "$out/$name/d_%04d.exr" \
+    --json "$out/$name/depth.json" || true
+  "$bin/vecompare" --quiet --no-ssim "$out/reference/c_%04d.png" "$out/$name/c_%04d.png" --json "$out/$name/colour.json" || true
+  python3 - "$out/$name" "$name" "$method" "$x" "$n" "$est" "$fp" >> "$out/speed-vs-accuracy.csv" <<'PY'
 import json, sys
-d, name, method, x, n, est = sys.argv[1:]
+d, name, method, x, n, est, fp = sys.argv[1:]
 s = json.load(open(d + "/stats.json"))["summary"]
 def frames(f):
     j = json.load(open(f))
@@ -59,11 +55,28 @@ mean = sum(f["mean_error"] for f in dep) / len(dep)
 mx = max(f["max_error"] for f in dep)
 wrong = sum(f["fail_percent"] for f in dep) / len(dep)
 psnr = sum(min(f["psnr"], 200.0) for f in col) / len(col)
-print("%s,%s,%s,%s,%s,%.2f,%.2f,%.6f,%.6f,%.5f,%.2f" % (name, method, x, n, est, s["time_ms"]["median"],
-      s["cpu_ms"]["median"], mean, mx, wrong, psnr))
+print("%s,%s,%s,%s,%s,%s,%.2f,%.2f,%.4f,%.6f,%.6f,%.5f,%.2f" % (name, method, x, n, est, fp, s["time_ms"]["median"],
+      s["cpu_ms"]["median"], s["local_rays_per_pixel"]["mean"], mean, mx, wrong, psnr))
 PY
+}
+for method in cell conventional; do
+  for x in exact neubauer linear; do
+    for n in 2 4 8; do
+      for est in off on; do
+        [[ $method == conventional && ( $n != 4 || $est == on ) ]] && continue
+        measure "$method-$x-n$n-est$est" $method $x $n $est "$([[ $method == cell ]] && echo 2 || echo -)"
       done
     done
+  done
+done
+# The footprint (exact): none, from cells, half-cells (the default, above) and quarter-cells, with and without EST.
+for fp in off 1 4; do
+  for est in off on; do
+    if [[ $fp == off ]]; then
+      measure "cell-exact-n4-est$est-nofootprint" cell exact 4 $est off --footprint off
+    else
+      measure "cell-exact-n4-est$est-fp$fp" cell exact 4 $est $fp --footprint-subcells $fp
+    fi
   done
 done
 python3 - "$out" <<'PY'
@@ -78,9 +91,9 @@ with open(out + "/all.dat", "w") as f:
 with open(out + "/front.dat", "w") as f:
     for r in sorted(front, key=lambda r: r["t"]): f.write("%f %f %s\n" % (r["t"], r["e"], r["name"]))
 with open(out + "/speed-vs-accuracy.md", "w") as f:
-    f.write("| configuration | cpu ms (median) | wall ms (median) | mean depth error mm | max depth error mm | wrong pixels %% | PSNR dB | Pareto |\n|---|---|---|---|---|---|---|---|\n")
+    f.write("| configuration | cpu ms (median) | wall ms (median) | local rays per pixel | mean depth error mm | max depth error mm | wrong pixels %% | PSNR dB | Pareto |\n|---|---|---|---|---|---|---|---|---|\n")
     for r in sorted(rows, key=lambda r: r["t"]):
-        f.write("| %s | %s | %s | %s | %s | %s | %s | %s |\n" % (r["name"], r["cpu_ms_median"], r["time_ms_median"], r["depth_mean_mm"],
+        f.write("| %s | %s | %s | %s | %s | %s | %s | %s | %s |\n" % (r["name"], r["cpu_ms_median"], r["time_ms_median"], r["local_rays_per_pixel"], r["depth_mean_mm"],
                 r["depth_max_mm"], r["wrong_percent"], r["psnr"], "yes" if r in front else ""))
 PY
 if command -v gnuplot >/dev/null; then
