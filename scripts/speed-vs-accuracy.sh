@@ -4,19 +4,21 @@
 # colour image, all through vecompare), on the committed trachea path of chest-cta, surface scene. CSV and a PNG chart
 # with the Pareto front (no other configuration both faster and more accurate) marked.
 #
-#   scripts/speed-vs-accuracy.sh [--build DIR] [--output DIR] [--frames A-B] [--size WxH]
+#   scripts/speed-vs-accuracy.sh [--build DIR] [--output DIR] [--frames A-B] [--size WxH] [--chart-only]
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 build=$here/build
 out=$here/out/speed-vs-accuracy
 frames=0-17
 size=512x512
+chart_only=0
 while [[ $# -gt 0 ]]; do
   case $1 in
     --build) build=$(cd "$2" && pwd); shift ;;
     --output) out=$2; shift ;;
     --frames) frames=$2; shift ;;
     --size) size=$2; shift ;;
+    --chart-only) chart_only=1 ;;
     -h|--help) sed -n '2,8p' "$0"; exit 0 ;;
     *) echo "speed-vs-accuracy.sh: unknown option $1" >&2; exit 2 ;;
   esac
@@ -26,6 +28,7 @@ bin=$build/bin
 ct=$here/testdata/chest-cta/ct.nii.gz
 path=$here/testdata/chest-cta/trachea-path.json
 mkdir -p "$out"
+if [[ $chart_only == 0 ]]; then  # --chart-only: the table and chart again from the CSV
 echo '{"surfaces": [{"name": "airway wall", "object": 0, "threshold": -500, "color": [1, 0.85, 0.75]}]}' > "$out/scene.json"
 for n in 2 4 8; do "$bin/vebuild-octree" --volume "$ct" --macro-cell $n --output "$out/octree-$n.veoct" 2>/dev/null; done
 render() {  # name, then verender options
@@ -79,6 +82,7 @@ for fp in off 1 4; do
     fi
   done
 done
+fi
 python3 - "$out" <<'PY'
 import csv, sys
 out = sys.argv[1]
@@ -88,6 +92,11 @@ for r in rows:
 front = [r for r in rows if not any(o["t"] <= r["t"] and o["e"] <= r["e"] and (o["t"] < r["t"] or o["e"] < r["e"]) for o in rows)]
 with open(out + "/all.dat", "w") as f:
     for r in rows: f.write("%f %f %s\n" % (r["t"], r["e"], r["name"]))
+for family in ("exact", "neubauer", "linear", "conventional"):
+    with open(out + "/all-%s.dat" % family, "w") as f:
+        for r in rows:
+            mine = r["method"] == "conventional" if family == "conventional" else (r["method"] == "cell" and r["intersection"] == family)
+            if mine: f.write("%f %f %s\n" % (r["t"], r["e"], r["name"]))
 with open(out + "/front.dat", "w") as f:
     for r in sorted(front, key=lambda r: r["t"]): f.write("%f %f %s\n" % (r["t"], r["e"], r["name"]))
 with open(out + "/speed-vs-accuracy.md", "w") as f:
@@ -97,15 +106,19 @@ with open(out + "/speed-vs-accuracy.md", "w") as f:
                 r["depth_max_mm"], r["wrong_percent"], r["psnr"], "yes" if r in front else ""))
 PY
 if command -v gnuplot >/dev/null; then
+  # One colour per intersection method, conventional casting hollow; only the Pareto front is labelled.
   gnuplot <<EOF2
-set terminal pngcairo size 900,600 font ",10"
+set terminal pngcairo size 1000,640 font ",10"
 set output "$out/speed-vs-accuracy.png"
 set title "chest-cta trachea path, surface at -500 HU: CPU time per frame against pixels wrong versus the reference"
 set xlabel "CPU ms per frame (median, 2 threads)"; set ylabel "pixels with depth off by more than 0.01 mm (%)"
-set logscale y; set grid
-plot "$out/all.dat" using 1:2 with points pt 7 ps 1 title "configuration", \\
-     "" using 1:2:3 with labels font ",7" offset 0,0.8 notitle, \\
-     "$out/front.dat" using 1:2 with linespoints lw 2 lc rgb "red" title "Pareto front"
+set logscale y; set grid; set key outside right top
+plot "$out/all-exact.dat" using 1:2 with points pt 7 ps 1.2 lc rgb "#1b9e77" title "cell, exact", \\
+     "$out/all-neubauer.dat" using 1:2 with points pt 7 ps 1.2 lc rgb "#d95f02" title "cell, Neubauer", \\
+     "$out/all-linear.dat" using 1:2 with points pt 7 ps 1.2 lc rgb "#7570b3" title "cell, linear", \\
+     "$out/all-conventional.dat" using 1:2 with points pt 6 ps 1.5 lc rgb "black" title "conventional", \\
+     "$out/front.dat" using 1:2 with linespoints lw 2 lc rgb "red" pt 1 title "Pareto front", \\
+     "" using 1:2:3 with labels font ",8" left offset 1,0.6 notitle
 EOF2
 fi
 cat "$out/speed-vs-accuracy.md"
