@@ -3,9 +3,11 @@
 #include <algorithm>
 #include <cmath>
 #include <sstream>
+#include <stdexcept>
 
 #include "error.h"
 #include "interrupt.h"
+#include "threshold_components.h"
 #include "watershed.h"
 
 namespace ve {
@@ -14,7 +16,6 @@ namespace {
 
 constexpr uint16_t kContested = 0xFFFF;  // reached by two objects at once: belongs to neither, blocks both
 constexpr uint16_t kContest = 0xFFFE;    // claimed in this layer by several objects, or opened by the level: vote
-constexpr uint16_t kVisited = 0xFFFD;    // flooded at the start without an id (beyond the id range)
 constexpr uint16_t kQueued = 0xFFFC;     // waits in the bucket of a lower level
 constexpr uint16_t kNever = 0xFFFB;      // touches an object but lies below the stop level
 constexpr uint16_t kClaimedBy = 0x8000;  // | label: claimed in this layer by that object alone
@@ -40,7 +41,8 @@ std::vector<double> growth_levels(const GrowOptions& o) {
 }
 
 template <class T>
-GrowResult grow_impl(const T* p, const Grid& grid, const GrowOptions& o, const std::string& file) {
+GrowResult grow_impl(const T* p, const Grid& grid, const ThresholdComponents& tc, const GrowOptions& o,
+                     const std::string& file) {
   GrowResult r;
   r.levels = growth_levels(o);
   const std::vector<double>& levels = r.levels;
@@ -75,22 +77,16 @@ GrowResult grow_impl(const T* p, const Grid& grid, const GrowOptions& o, const s
   std::vector<uint32_t> claimed;
   // A voxel that has just joined object `a` looks at its neighbours once. Free ones at or above `level` are
   // claimed for the next layer (marked with the claimer, or for a vote when a second object claims them too);
-  // free ones below wait in their level's bucket; other objects are recorded as met. `flood_start` also takes
-  // free voxels above the start threshold into `a` itself (the start labelling).
-  auto visit = [&](uint32_t v, uint16_t a, double level, std::vector<uint32_t>* flood_queue) {
+  // free ones below wait in their level's bucket; other objects are recorded as met.
+  auto visit = [&](uint32_t v, uint16_t a, double level) {
     nb.for_each(v, [&](int64_t w64) {
       const auto w = static_cast<std::size_t>(w64);
       const uint16_t l = lab[w];
       if (l == 0) {
         const double x = value(w);
         if (x >= level) {
-          if (flood_queue) {
-            lab[w] = a;
-            flood_queue->push_back(static_cast<uint32_t>(w));
-          } else {
-            lab[w] = static_cast<uint16_t>(kClaimedBy | a);
-            claimed.push_back(static_cast<uint32_t>(w));
-          }
+          lab[w] = static_cast<uint16_t>(kClaimedBy | a);
+          claimed.push_back(static_cast<uint32_t>(w));
         } else {
           const std::size_t lw = level_of(x);
           if (lw < levels.size()) {
@@ -101,67 +97,40 @@ GrowResult grow_impl(const T* p, const Grid& grid, const GrowOptions& o, const s
           }
         }
       } else if (l <= kMaxObjects) {
-        if (l != a && a <= kMaxObjects) meet(a, l, level);
+        if (l != a) meet(a, l, level);
       } else if (l > kClaimedBy && l < kNever && l != (kClaimedBy | a)) {
         lab[w] = kContest;  // a second object reached it in the same layer
       }
     });
   };
 
-  // Objects at the start threshold, flooded breadth-first under provisional ids; with seeds only those containing
-  // a seed, else every component (ids beyond the uint16 range are flooded again later if kept).
-  std::vector<uint32_t> queue;
-  auto flood = [&](uint32_t s, uint16_t id, bool enqueue) -> int64_t {
-    queue.clear();
-    queue.push_back(s);
-    lab[s] = id;
-    for (std::size_t h = 0; h < queue.size(); ++h) {
-      const uint32_t v = queue[h];
-      if (enqueue) {
-        visit(v, id, o.start, &queue);
-      } else {
-        nb.for_each(v, [&](int64_t w64) {
-          const auto w = static_cast<std::size_t>(w64);
-          if (lab[w] == 0 && value(w) >= o.start) {
-            lab[w] = id;
-            queue.push_back(static_cast<uint32_t>(w));
-          }
-        });
-      }
-    }
-    return static_cast<int64_t>(queue.size());
-  };
-
+  // Objects at the start threshold (scan-line labelled, see threshold_components.h): with seeds only those
+  // containing a seed, in the order of their first seed, else the n biggest.
   struct Component {
     int64_t size;
-    uint32_t first;  // its first voxel in scan order
-    uint16_t id;     // provisional id, or kVisited when flooded without one
+    uint32_t index;  // into tc.components
   };
-  std::vector<Component> comps;
   std::vector<Component> kept;
   std::vector<uint16_t> seed_object(o.seeds.size(), 0);
+  std::vector<uint16_t> object_of_component(tc.components.size(), 0);
   if (o.seeds.empty()) {
-    for (std::size_t v = 0; v < n; ++v) {
-      if (lab[v] != 0 || value(v) < o.start) continue;
-      const bool room = comps.size() < kMaxObjects;
-      const uint16_t id = room ? static_cast<uint16_t>(comps.size() + 1) : kVisited;
-      comps.push_back({flood(static_cast<uint32_t>(v), id, room), static_cast<uint32_t>(v), id});
-      if ((comps.size() & 0x3FF) == 0) check_interrupted();
-    }
-    r.components_at_start = static_cast<int64_t>(comps.size());
-    std::vector<Component> sorted = comps;
-    // Size, then position: the first voxel in scan order only breaks exact ties of size.
+    r.components_at_start = static_cast<int64_t>(tc.components.size());
+    std::vector<Component> sorted(tc.components.size());
+    for (std::size_t c = 0; c < sorted.size(); ++c) sorted[c] = {tc.components[c].size, static_cast<uint32_t>(c)};
+    // Size, then position: components come in scan order of their first voxel, which only breaks exact ties.
     std::stable_sort(sorted.begin(), sorted.end(), [](const auto& a, const auto& b) { return a.size > b.size; });
     for (const auto& c : sorted) {
       if (kept.size() >= static_cast<std::size_t>(o.objects) || c.size < o.min_voxels) break;
       kept.push_back(c);
     }
     if (kept.empty())
-      throw InputError(file, comps.empty() ? "no voxel lies at or above the start threshold " +
-                                                 std::to_string(o.start)
-                                           : "no object at the start threshold has --min-voxels " +
-                                                 std::to_string(o.min_voxels) + " voxels (the largest has " +
-                                                 std::to_string(sorted.front().size) + ")");
+      throw InputError(file, sorted.empty() ? "no voxel lies at or above the start threshold " +
+                                                  std::to_string(o.start)
+                                            : "no object at the start threshold has --min-voxels " +
+                                                  std::to_string(o.min_voxels) + " voxels (the largest has " +
+                                                  std::to_string(sorted.front().size) + ")");
+    if (kept.size() > kMaxObjects) throw UsageError("too many objects (at most 32000)");
+    for (std::size_t i = 0; i < kept.size(); ++i) object_of_component[kept[i].index] = static_cast<uint16_t>(i + 1);
   } else {
     for (std::size_t s = 0; s < o.seeds.size(); ++s) {
       const int64_t v = o.seeds[s];
@@ -172,36 +141,30 @@ GrowResult grow_impl(const T* p, const Grid& grid, const GrowOptions& o, const s
           << ", below the start threshold " << o.start;
         throw InputError(file, m.str());
       }
-      const uint16_t existing = lab[static_cast<std::size_t>(v)];
-      if (existing != 0) {  // a second seed in an object already flooded
-        seed_object[s] = existing;
-        continue;
+      const auto c = static_cast<std::size_t>(tc.component_of(v));
+      if (object_of_component[c] == 0) {  // else a second seed in an object already kept
+        if (kept.size() >= kMaxObjects) throw UsageError("too many seeded objects (at most 32000)");
+        kept.push_back({tc.components[c].size, static_cast<uint32_t>(c)});
+        object_of_component[c] = static_cast<uint16_t>(kept.size());
       }
-      if (comps.size() >= kMaxObjects) throw UsageError("too many seeded objects (at most 32000)");
-      const uint16_t id = static_cast<uint16_t>(comps.size() + 1);
-      comps.push_back({flood(static_cast<uint32_t>(v), id, true), static_cast<uint32_t>(v), id});
-      kept.push_back(comps.back());
-      seed_object[s] = id;
+      seed_object[s] = object_of_component[c];
     }
-    r.components_at_start = static_cast<int64_t>(comps.size());
+    r.components_at_start = static_cast<int64_t>(kept.size());
   }
 
-  // Kept objects become 1..m (in order of start size); everything else at the start level is free again. Voxels
-  // that other components queued stay queued: a bucket entry nobody claims is simply set free when its level comes.
+  // Kept objects become 1..m (in order of start size, or of seeds); everything else stays free. Then each object
+  // voxel looks at its neighbours once, which queues the voxels below the start threshold in their levels'
+  // buckets (a free neighbour at or above it would belong to the same component).
   const std::size_t m = kept.size();
-  std::vector<uint16_t> remap(kMaxObjects + 1, 0);
-  if (m > kMaxObjects) throw UsageError("too many objects (at most 32000)");
-  for (std::size_t i = 0; i < m; ++i)
-    if (kept[i].id != kVisited) remap[kept[i].id] = static_cast<uint16_t>(i + 1);
-  for (auto& l : lab)
-    if (l >= 1 && l <= kMaxObjects) l = remap[l];
-    else if (l == kVisited) l = 0;
-  for (auto& so : seed_object) so = remap[so];
+  for (const auto& run : tc.runs)
+    if (const uint16_t id = object_of_component[run.component]; id != 0)
+      std::fill(lab.begin() + run.begin, lab.begin() + run.end, id);
+  for (const auto& run : tc.runs)
+    if (const uint16_t id = object_of_component[run.component]; id != 0)
+      for (uint32_t v = run.begin; v < run.end; ++v) visit(v, id, o.start);
+  if (!claimed.empty()) throw std::logic_error("region growing: a start component is not closed under its neighbours");
   std::vector<int64_t> start_voxels(m);
-  for (std::size_t i = 0; i < m; ++i) {
-    start_voxels[i] = kept[i].size;
-    if (kept[i].id == kVisited) flood(kept[i].first, static_cast<uint16_t>(i + 1), true);
-  }
+  for (std::size_t i = 0; i < m; ++i) start_voxels[i] = kept[i].size;
   contacts.assign(m + 1, {});
 
   // Lowering the threshold: per level, lock-step layers (see the header for the fairness rule).
@@ -263,7 +226,7 @@ GrowResult grow_impl(const T* p, const Grid& grid, const GrowOptions& o, const s
         layer.push_back(claimed[c]);
       }
       claimed.clear();
-      for (uint32_t v : layer) visit(v, lab[v], level, nullptr);
+      for (uint32_t v : layer) visit(v, lab[v], level);
     }
   }
 
@@ -310,7 +273,8 @@ GrowResult grow_regions(const Volume& volume, const GrowOptions& o, const std::s
   if (o.seeds.empty() && o.objects < 1) throw UsageError("--objects must be at least 1");
   if (o.min_voxels < 1) throw UsageError("--min-voxels must be at least 1");
   if (volume.grid().voxel_count() >= 0xFFFFFFF0LL) throw InputError(file, "volume too large (4G voxels or more)");
-  return visit_scalars(volume, [&](const auto* p) { return grow_impl(p, volume.grid(), o, file); });
+  const ThresholdComponents tc = threshold_components(volume, o.start, o.connectivity, file);
+  return visit_scalars(volume, [&](const auto* p) { return grow_impl(p, volume.grid(), tc, o, file); });
 }
 
 }  // namespace ve

@@ -756,25 +756,44 @@ struct Engine {
     }
     if (!est || !R.options.hole_fill) return;
     // Hole recovery: a pixel EST skipped next to one that hit this macro-cell may hide a hit of its own. Casting
-    // such pixels and growing from every recovered hit finds each missed region connected to a hit.
+    // such pixels and growing from every recovered hit finds each missed region connected to a hit. The search
+    // starts from the skipped pixels, which are few, rather than from the hits, which are most of the projection.
+    auto recover = [&](int gi) {
+      ++sc.holes_detected;
+      const std::size_t ni = static_cast<std::size_t>(gi);
+      const uint8_t f = sc.face[ni];
+      const Visit v = cast(gx0 + gi % gw, gy0 + gi / gw, (f - 1) / 2, (f - 1) % 2);
+      sc.status[ni] = v == Visit::Hit ? kHit : kDone;
+      if (v == Visit::Hit) {
+        ++sc.holes_filled;
+        sc.queue.push_back(gi);
+      }
+    };
     sc.queue.clear();
-    for (int i = 0; i < gw * gh; ++i)
-      if (sc.status[static_cast<std::size_t>(i)] == kHit) sc.queue.push_back(i);
-    if (sc.queue.empty() && !R.options.est_after_hit) {
+    bool any_hit = false;
+    for (int gyl = 0; gyl < gh; ++gyl)
+      for (int gxl = 0; gxl < gw; ++gxl) {
+        const int gi = gyl * gw + gxl;
+        const uint8_t st = sc.status[static_cast<std::size_t>(gi)];
+        any_hit |= st == kHit;
+        if (st != kSkipped) continue;
+        bool next_to_hit = false;
+        for (int dy = -1; dy <= 1 && !next_to_hit; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            const int nx = gxl + dx, ny = gyl + dy;
+            if (nx < 0 || ny < 0 || nx >= gw || ny >= gh) continue;
+            if (sc.status[static_cast<std::size_t>(ny * gw + nx)] == kHit) {
+              next_to_hit = true;
+              break;
+            }
+          }
+        if (next_to_hit) recover(gi);
+      }
+    if (!any_hit && !R.options.est_after_hit) {
       // Under the first-blank rule a macro-cell without a single hit may have stopped every line before its sheet:
       // nothing to grow from, so its skipped pixels are all cast.
-      for (int i = 0; i < gw * gh; ++i) {
-        const std::size_t ni = static_cast<std::size_t>(i);
-        if (sc.status[ni] != kSkipped) continue;
-        ++sc.holes_detected;
-        const uint8_t f = sc.face[ni];
-        const Visit v = cast(gx0 + i % gw, gy0 + i / gw, (f - 1) / 2, (f - 1) % 2);
-        sc.status[ni] = v == Visit::Hit ? kHit : kDone;
-        if (v == Visit::Hit) {
-          ++sc.holes_filled;
-          sc.queue.push_back(i);
-        }
-      }
+      for (int i = 0; i < gw * gh; ++i)
+        if (sc.status[static_cast<std::size_t>(i)] == kSkipped) recover(i);
     }
     for (std::size_t qi = 0; qi < sc.queue.size(); ++qi) {
       const int gi = sc.queue[qi];
@@ -783,16 +802,7 @@ struct Engine {
         for (int dx = -1; dx <= 1; ++dx) {
           const int nx = gxl + dx, ny = gyl + dy;
           if (nx < 0 || ny < 0 || nx >= gw || ny >= gh) continue;
-          const std::size_t ni = static_cast<std::size_t>(ny * gw + nx);
-          if (sc.status[ni] != kSkipped) continue;
-          ++sc.holes_detected;
-          const uint8_t f = sc.face[ni];
-          const Visit v = cast(gx0 + nx, gy0 + ny, (f - 1) / 2, (f - 1) % 2);
-          sc.status[ni] = v == Visit::Hit ? kHit : kDone;
-          if (v == Visit::Hit) {
-            ++sc.holes_filled;
-            sc.queue.push_back(static_cast<int>(ni));
-          }
+          if (sc.status[static_cast<std::size_t>(ny * gw + nx)] == kSkipped) recover(ny * gw + nx);
         }
     }
   }

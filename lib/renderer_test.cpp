@@ -227,6 +227,41 @@ TEST_F(TubeScene, RandomCamerasInsideAndOutside) {
   }
 }
 
+// The same on random cameras around the tube phantom, where grazing views of its wall leave holes.
+TEST_F(TubeScene, EarlyScanLineTerminationHolesAreRecovered) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(0, 1);
+  int64_t total = 0, wrong_recovered = 0, wrong_unrecovered = 0, holes_filled = 0;
+  for (int i = 0; i < 40; ++i) {
+    CameraFrame c;
+    c.eye = i % 2 ? Vec3{u(rng) * 47, u(rng) * 47, u(rng) * 47}
+                  : Vec3{-30 + 100 * u(rng), -30 + 100 * u(rng), -30 + 100 * u(rng)};
+    c.look_at = {10 + 27 * u(rng), 10 + 27 * u(rng), 10 + 27 * u(rng)};
+    c.up = {u(rng) - 0.5, u(rng) - 0.5, 1};
+    c.fov_deg = 30 + 60 * u(rng);
+    const Scene s = one_surface(-900 + 800 * u(rng));
+    RenderOptions o;
+    const auto off = render(v_, nullptr, t_, s, c, Method::Cell, Intersection::Exact, 96, nullptr, o);
+    o.est = true;
+    o.hole_fill = true;
+    FrameStats st;
+    const auto est = render(v_, nullptr, t_, s, c, Method::Cell, Intersection::Exact, 96, &st, o);
+    o.hole_fill = false;
+    const auto bare = render(v_, nullptr, t_, s, c, Method::Cell, Intersection::Exact, 96, nullptr, o);
+    const Agreement a = compare(est, off, 1e-4, 1), b = compare(bare, off, 1e-4, 1);
+    total += a.pixels;
+    wrong_recovered += std::max(a.depth_mismatch, a.id_mismatch);
+    wrong_unrecovered += std::max(b.depth_mismatch, b.id_mismatch);
+    holes_filled += st.holes_filled;
+  }
+  std::printf("tube, 40 random cameras: wrong pixels %lld without recovery, %lld with (%lld holes filled) of %lld\n",
+              static_cast<long long>(wrong_unrecovered), static_cast<long long>(wrong_recovered),
+              static_cast<long long>(holes_filled), static_cast<long long>(total));
+  EXPECT_GT(wrong_unrecovered, 0) << "no camera made EST fail: the test shows nothing";
+  EXPECT_GT(holes_filled, 0);
+  EXPECT_LT(wrong_recovered * 10, wrong_unrecovered);
+}
+
 TEST(Renderer, CameraInsideAnOpaqueObjectSeesItsInsideWall) {
   const Grid g = cube_grid(40, 1.0);
   const Vec3 centre{19.5, 19.5, 19.5};
@@ -314,6 +349,47 @@ TEST_F(ChestCta, CellEqualsConventionalAndAgreesWithReferenceAlongTheTracheaPath
   std::printf("cell vs reference: %.4f%% of %lld pixels agree (depth within 0.01 mm)\n", 100 * share,
               static_cast<long long>(total));
   EXPECT_GE(share, 0.999);
+}
+
+// EST (section 5.2) with hole recovery against EST off, for every footprint setting: fewer local rays, and the
+// images agree but for the rare hole that touches no hit of its macro-cell (README, "Early scan line termination").
+TEST_F(ChestCta, EarlyScanLineTerminationWithRecoveryKeepsTheImage) {
+  const Scene s = one_surface(-500);
+  for (int subcells : {1, 2, 4}) {
+    int64_t total = 0, wrong_recovered = 0, wrong_unrecovered = 0, holes_filled = 0;
+    double rays_off = 0, rays_est = 0;
+    int frames = 0;
+    for (std::size_t f = 0; f < path_->size(); f += 3, ++frames) {
+      RenderOptions o;
+      o.footprint_subcells = subcells;
+      FrameStats st_off, st_est, st_bare;
+      const auto off = render(*scan_, labels_, *octree_, s, (*path_)[f], Method::Cell, Intersection::Exact, 128, &st_off, o);
+      o.est = true;
+      o.hole_fill = true;
+      const auto est = render(*scan_, labels_, *octree_, s, (*path_)[f], Method::Cell, Intersection::Exact, 128, &st_est, o);
+      o.hole_fill = false;
+      const auto bare = render(*scan_, labels_, *octree_, s, (*path_)[f], Method::Cell, Intersection::Exact, 128, &st_bare, o);
+      const Agreement a = compare(est, off, 1e-4, 1), b = compare(bare, off, 1e-4, 1);
+      total += a.pixels;
+      wrong_recovered += std::max(a.depth_mismatch, a.id_mismatch);
+      wrong_unrecovered += std::max(b.depth_mismatch, b.id_mismatch);
+      holes_filled += st_est.holes_filled;
+      rays_off += st_off.local_rays_per_pixel;
+      rays_est += st_est.local_rays_per_pixel;
+      EXPECT_GE(st_est.holes_detected, st_est.holes_filled);
+      EXPECT_EQ(st_bare.holes_detected, 0);
+    }
+    rays_off /= frames;
+    rays_est /= frames;
+    std::printf("footprint %d: local rays per pixel %.3f -> %.3f with EST; wrong pixels %lld without recovery, %lld with "
+                "(%lld holes filled) of %lld\n",
+                subcells, rays_off, rays_est, static_cast<long long>(wrong_unrecovered),
+                static_cast<long long>(wrong_recovered), static_cast<long long>(holes_filled),
+                static_cast<long long>(total));
+    EXPECT_LT(rays_est, rays_off) << "footprint " << subcells;
+    EXPECT_LE(wrong_recovered, wrong_unrecovered) << "footprint " << subcells;
+    EXPECT_LE(wrong_recovered * 100000, total) << "footprint " << subcells;
+  }
 }
 
 TEST_F(ChestCta, TransparentWallOverAnOpaqueObject) {
