@@ -8,7 +8,8 @@
 //   - its representative normal (the gradient of the trilinear interpolant at the cell's centre) is seen at a
 //     grazing angle: there the sheet folds over in screen space and hits can lie beyond a blank pixel, or
 //   - the normal deviates strongly from the cell's mean normal: a second sheet or a tight bend in the cell.
-// A macro-cell whose normals do not agree at all, or with too many critical cells, gets no EST. What the
+// A macro-cell whose normals do not agree at all, with too many critical cells, or whose projection is small for
+// its number of surface cells, gets no EST. What the
 // representative normals miss is caught afterwards by hole recovery (renderer.cpp).
 #pragma once
 #include <cmath>
@@ -21,6 +22,10 @@ struct EstParameters {
   double deviation_cos = 0.5;     // angle to the mean normal above 60 degrees makes a cell critical
   double coherence = 0.6;         // |sum of unit normals| / count below this: no EST in the macro-cell
   int max_critical_rects = 24;    // more critical cells than this: no EST in the macro-cell
+  // Fewer projected pixels per surface cell than this: no EST in the macro-cell. A scan line can only save the
+  // pixels beyond its stop, while the set-up costs a normal and a screen-space test per surface cell; far away,
+  // where a cell covers a pixel or two, the set-up costs more than the rays it could save.
+  double min_pixels_per_cell = 4;
 };
 
 enum class ScanOrder : uint8_t { LeftToRight, RightToLeft, TopToBottom, BottomToTop };

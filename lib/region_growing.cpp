@@ -58,7 +58,7 @@ GrowResult grow_impl(const T* p, const Grid& grid, const ThresholdComponents& tc
   // The first level index li with levels[li] <= x (levels.size() if none): arithmetic on the regular levels,
   // then corrected by one either way against the levels themselves.
   auto level_of = [&](double x) -> std::size_t {
-    if (x < levels.back()) return levels.size();
+    if (!(x >= levels.back())) return levels.size();  // below every level, or NaN
     auto li = static_cast<std::size_t>(
         std::clamp(std::ceil((o.start - x) / o.step), 0.0, static_cast<double>(levels.size() - 1)));
     while (li > 0 && levels[li - 1] <= x) --li;
@@ -135,7 +135,7 @@ GrowResult grow_impl(const T* p, const Grid& grid, const ThresholdComponents& tc
     for (std::size_t s = 0; s < o.seeds.size(); ++s) {
       const int64_t v = o.seeds[s];
       if (v < 0 || v >= static_cast<int64_t>(n)) throw InputError(file, "seed " + std::to_string(s) + " lies outside the volume");
-      if (value(static_cast<std::size_t>(v)) < o.start) {
+      if (!(value(static_cast<std::size_t>(v)) >= o.start)) {  // NaN is never above
         std::ostringstream m;
         m << "seed " << s << " at voxel " << voxel_text(grid, v) << " has the value " << value(static_cast<std::size_t>(v))
           << ", below the start threshold " << o.start;

@@ -49,7 +49,8 @@ struct GrowResult {
 // ("one voxel one object: objects that meet stop there"). So the result does not depend on scan order, object
 // numbering or seed order: mirroring the input mirrors the output.
 // Throws UsageError for bad options and InputError(file, ...) when nothing lies above the start threshold or a
-// seed lies below it. Working memory: 2 bytes a voxel plus the fronts.
+// seed lies below it. Working memory: 2 bytes a voxel plus the fronts and the start components' runs (16 bytes
+// a run of voxels above the start threshold along x, see threshold_components.h).
 GrowResult grow_regions(const Volume& volume, const GrowOptions& options, const std::string& file = "");
 
 }  // namespace ve

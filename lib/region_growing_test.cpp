@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdlib>
+#include <limits>
 
 #include "error.h"
 
@@ -19,6 +20,15 @@ void box(Volume& v, int64_t i0, int64_t i1, int64_t j0, int64_t j1, int64_t k0, 
   for (int64_t k = k0; k < k1; ++k)
     for (int64_t j = j0; j < j1; ++j)
       for (int64_t i = i0; i < i1; ++i) v.set_value(v.grid().linear_index(i, j, k), value);
+}
+
+GrowOptions levels(double start, double stop, double step, int objects) {
+  GrowOptions o;
+  o.start = start;
+  o.stop = stop;
+  o.step = step;
+  o.objects = objects;
+  return o;
 }
 
 int64_t count(const GrowResult& r, uint16_t label) {
@@ -58,11 +68,7 @@ TEST(Grow, TouchingObjectsOfDifferentIntensityStopAtTheirContact) {
       for (int64_t i = 2; i < 14; ++i) v.set_value(g.linear_index(i, j, k), 500 - 50 * std::abs(i - 7));
       for (int64_t i = 14; i < 26; ++i) v.set_value(g.linear_index(i, j, k), 400 - 33 * std::abs(i - 20));
     }
-  GrowOptions o;
-  o.start = 350;
-  o.stop = 100;
-  o.step = 10;
-  o.objects = 2;
+  GrowOptions o = levels(350, 100, 10, 2);
   const GrowResult r = grow_regions(v, o);
   ASSERT_EQ(r.objects.size(), 2u);
   const uint16_t a = r.labels[g.linear_index(7, 5, 5)], b = r.labels[g.linear_index(20, 5, 5)];
@@ -143,6 +149,38 @@ TEST(Grow, RefusesBadRequests) {
   } catch (const InputError& e) {
     EXPECT_EQ(e.file(), "ct.nrrd");
   }
+}
+
+TEST(Grow, NanVoxelsAreNeverAboveAndANanSeedIsRefused) {
+  Grid g;
+  g.size = {12, 8, 8};
+  Volume v(g, ScalarType::Float32);
+  box(v, 1, 11, 1, 7, 1, 7, 500);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  v.set_value(g.linear_index(5, 3, 3), nan);
+  for (int64_t j = 0; j < 8; ++j)  // a NaN wall across the box splits it at the start level
+    for (int64_t k = 0; k < 8; ++k) v.set_value(g.linear_index(8, j, k), nan);
+  GrowOptions o = levels(400, 100, 100, 5);
+  const GrowResult r = grow_regions(v, o);
+  ASSERT_EQ(r.objects.size(), 2u);
+  EXPECT_EQ(r.objects[0].voxels, 7 * 6 * 6 - 1);
+  EXPECT_EQ(r.objects[1].voxels, 2 * 6 * 6);
+  EXPECT_EQ(r.labels[static_cast<std::size_t>(g.linear_index(5, 3, 3))], 0);
+  o.seeds = {g.linear_index(8, 3, 3)};
+  EXPECT_THROW(grow_regions(v, o, "ct.nrrd"), InputError);
+}
+
+TEST(Grow, CornerContactJoinsStartObjectsOnlyWith26Neighbours) {
+  Volume v = blank(10, 10, 10);
+  box(v, 1, 4, 1, 4, 1, 4, 500);
+  box(v, 4, 7, 4, 7, 4, 7, 500);  // touches the first at one corner only
+  GrowOptions o = levels(400, 400, 1, 5);
+  EXPECT_EQ(grow_regions(v, o).components_at_start, 2);
+  o.connectivity = 26;
+  const GrowResult r = grow_regions(v, o);
+  EXPECT_EQ(r.components_at_start, 1);
+  ASSERT_EQ(r.objects.size(), 1u);
+  EXPECT_EQ(r.objects[0].voxels, 54);
 }
 
 TEST(Grow, LevelsEndOnTheStopThreshold) {

@@ -45,6 +45,9 @@ struct SurfaceRuntime {
   // Per surface cell, which sub-cells straddle the threshold (straddling_subcells); only for macro-cells that have
   // surface cells, so the cache grows with the surface, not with the volume.
   std::unique_ptr<std::unique_ptr<uint64_t[]>[]> subcells;
+  // Per surface cell, the index-space gradient at its centre (3 floats), EST's representative normal; only with EST
+  // on and only for macro-cells that have surface cells.
+  std::unique_ptr<std::unique_ptr<float[]>[]> centre_gradients;
   const ObjectFieldView* field() const { return tree ? &view : nullptr; }
 };
 
@@ -62,6 +65,7 @@ struct alignas(64) Scratch {
   std::vector<uint8_t> face;    // entry face code (axis * 2 + side) + 1, 0 outside the projection
   std::vector<uint8_t> status;  // PixelVisit
   std::vector<int> queue;
+  std::vector<int> skipped;  // grid pixels EST skipped in the macro-cell at hand
   struct Rect {
     double x0, y0, x1, y1;
   };
@@ -74,6 +78,7 @@ struct alignas(64) Scratch {
   int64_t holes_detected = 0, holes_filled = 0;
   std::vector<uint64_t> bits;  // for entries computed without being stored
   std::vector<uint64_t> halves;
+  std::vector<float> gradients;  // for entries computed without being stored
   std::vector<Ray<float>> rays;  // the current tile's pixel rays
   PixelRect ray_rect{0, 0, 0, 0};
   int64_t local_rays = 0, macro_cells = 0;
@@ -151,6 +156,7 @@ void Renderer::Impl::setup_scene(const Scene& sc, const std::string& path) {
     r.entries.reset(new CellEntry[r.slots]);
     r.bits.reset(new uint64_t[r.slots * static_cast<std::size_t>(words_per_cell)]);
     r.subcells.reset(new std::unique_ptr<uint64_t[]>[r.slots]);
+    r.centre_gradients.reset(new std::unique_ptr<float[]>[r.slots]);
   }
 }
 
@@ -175,17 +181,19 @@ struct Engine {
   // ---- surface cells of a macro-cell (cached) ----
   // The cached entry, or one computed into `tmp` (words_per_cell words) when another thread is storing it.
   const CellEntry* entry(SurfaceRuntime& s, std::size_t slot, const Int3& m, uint64_t* tmp, uint64_t* tmp_halves,
-                         const uint64_t*& bits, const uint64_t*& halves, CellEntry& local) {
+                         float* tmp_gradients, const uint64_t*& bits, const uint64_t*& halves, const float*& gradients,
+                         CellEntry& local) {
     const std::size_t words = static_cast<std::size_t>(R.words_per_cell);
     const std::size_t cells_per_macro = static_cast<std::size_t>(n) * static_cast<std::size_t>(n) * static_cast<std::size_t>(n);
     if (s.state[slot].load(std::memory_order_acquire) == 2) {
       bits = &s.bits[slot * words];
       halves = s.subcells[slot].get();
+      gradients = s.centre_gradients[slot].get();
       return &s.entries[slot];
     }
     std::fill(tmp, tmp + words, uint64_t{0});
     std::fill(tmp_halves, tmp_halves + cells_per_macro, uint64_t{0});
-    compute_entry(s, m, local, tmp, tmp_halves);
+    compute_entry(s, m, local, tmp, tmp_halves, tmp_gradients);
     uint8_t expected = 0;
     if (s.state[slot].compare_exchange_strong(expected, 1, std::memory_order_acq_rel)) {
       s.entries[slot] = local;
@@ -193,15 +201,21 @@ struct Engine {
       if (!local.empty()) {
         s.subcells[slot].reset(new uint64_t[cells_per_macro]);
         std::memcpy(s.subcells[slot].get(), tmp_halves, cells_per_macro * sizeof(uint64_t));
+        if (R.options.est) {
+          s.centre_gradients[slot].reset(new float[3 * cells_per_macro]);
+          std::memcpy(s.centre_gradients[slot].get(), tmp_gradients, 3 * cells_per_macro * sizeof(float));
+        }
       }
       s.state[slot].store(2, std::memory_order_release);
     }
     bits = tmp;
     halves = tmp_halves;
+    gradients = tmp_gradients;
     return &local;
   }
 
-  void compute_entry(const SurfaceRuntime& s, const Int3& m, CellEntry& e, uint64_t* bits, uint64_t* halves) const {
+  void compute_entry(const SurfaceRuntime& s, const Int3& m, CellEntry& e, uint64_t* bits, uint64_t* halves,
+                     float* gradients) const {
     uint8_t lo[3] = {255, 255, 255}, hi[3] = {0, 0, 0};
     const int64_t i0 = int64_t(m[0]) * n, j0 = int64_t(m[1]) * n, k0 = int64_t(m[2]) * n;
     const int nx = std::min<int64_t>(n, cells[0] - i0), ny = std::min<int64_t>(n, cells[1] - j0),
@@ -215,6 +229,7 @@ struct Engine {
           const int bit = x + n * (y + n * z);
           bits[bit >> 6] |= uint64_t{1} << (bit & 63);
           if (R.options.footprint && R.options.footprint_subcells > 1) halves[bit] = straddling_subcells(c, s.threshold);
+          if (R.options.est) centre_gradient(c, gradients + 3 * bit);
           const uint8_t p[3] = {uint8_t(x), uint8_t(y), uint8_t(z)};
           for (int a = 0; a < 3; ++a) {
             lo[a] = std::min(lo[a], p[a]);
@@ -297,6 +312,7 @@ struct Engine {
     int index;
     const uint64_t* bits;
     const uint64_t* halves;
+    const float* gradients;  // centre gradient per surface cell (with EST)
   };
   enum class Visit { NotNeeded, Hit, Blank };
 
@@ -381,6 +397,8 @@ struct Engine {
     if (sc.bits.size() < words * (Scene::kMaxSurfaces + 1)) sc.bits.resize(words * (Scene::kMaxSurfaces + 1));
     const std::size_t cells_per_macro = static_cast<std::size_t>(n) * static_cast<std::size_t>(n) * static_cast<std::size_t>(n);
     if (sc.halves.size() < cells_per_macro * Scene::kMaxSurfaces) sc.halves.resize(cells_per_macro * Scene::kMaxSurfaces);
+    if (R.options.est && sc.gradients.size() < 3 * cells_per_macro * Scene::kMaxSurfaces)
+      sc.gradients.resize(3 * cells_per_macro * Scene::kMaxSurfaces);
     int nact = 0;
     uint8_t lo[3] = {255, 255, 255}, hi[3] = {0, 0, 0};
     for (int si = 0; si < static_cast<int>(R.surfaces.size()); ++si) {
@@ -389,14 +407,18 @@ struct Engine {
       const std::size_t slot = s.tree ? static_cast<std::size_t>(cursor[si]) : static_cast<std::size_t>(R.octree.levels()[0].linear(m));
       const uint64_t* bits = nullptr;
       const uint64_t* halves = nullptr;
+      const float* gradients = nullptr;
+      float* tmp_gradients = R.options.est ? sc.gradients.data() + 3 * cells_per_macro * static_cast<std::size_t>(nact) : nullptr;
       const CellEntry* e = entry(s, slot, m, sc.bits.data() + words * static_cast<std::size_t>(nact),
-                                 sc.halves.data() + cells_per_macro * static_cast<std::size_t>(nact), bits, halves, locals[nact]);
+                                 sc.halves.data() + cells_per_macro * static_cast<std::size_t>(nact), tmp_gradients, bits,
+                                 halves, gradients, locals[nact]);
       if (e->empty()) {
         mask &= ~(1u << si);
         continue;
       }
       act[nact].bits = bits;
       act[nact].halves = halves;
+      act[nact].gradients = gradients;
       act[nact].index = si;
       for (int a = 0; a < 3; ++a) {
         lo[a] = std::min(lo[a], e->lo[a]);
@@ -478,7 +500,6 @@ struct Engine {
     sc.gh = gy1 - gy0;
     const std::size_t cells_needed = static_cast<std::size_t>(sc.gw) * static_cast<std::size_t>(sc.gh);
     sc.face.assign(cells_needed, 0);
-    sc.status.assign(cells_needed, 0);
     for (const RowSpans& row : sc.rows)
       for (int k = 0; k < row.count; ++k)
         for (int x = row.spans[k].x_begin; x < row.spans[k].x_end; ++x)
@@ -592,6 +613,11 @@ struct Engine {
   bool est_setup(const Int3& m, const IBox& box, const ActiveSurface* act, int nact, Scratch& sc, ScanOrder& order) {
     const EstParameters prm;
     sc.critical.clear();
+    int64_t surface_cells = 0;
+    for (int i = 0; i < nact; ++i)
+      for (int wi = 0; wi < R.words_per_cell; ++wi) surface_cells += std::popcount(act[i].bits[wi]);
+    const auto pixels = std::count_if(sc.face.begin(), sc.face.end(), [](uint8_t f) { return f != 0; });
+    if (static_cast<double>(pixels) < prm.min_pixels_per_cell * static_cast<double>(surface_cells)) return false;
     double sum[3] = {0, 0, 0};
     int count = 0;
     struct CellNormal {
@@ -604,15 +630,12 @@ struct Engine {
     const int32_t ox = m[0] * n, oy = m[1] * n, oz = m[2] * n;
     const double* w = F.w2i;
     for (int i = 0; i < nact; ++i) {
-      const SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(act[i].index)];
       for (int32_t z = box.lo[2]; z < box.hi[2]; ++z)
         for (int32_t y = box.lo[1]; y < box.hi[1]; ++y)
           for (int32_t x = box.lo[0]; x < box.hi[0]; ++x) {
             const int bit = (x - ox) + n * ((y - oy) + n * (z - oz));
             if (!((act[i].bits[bit >> 6] >> (bit & 63)) & 1)) continue;
-            float c[8], g[3];
-            sampler.corners(s.field(), x, y, z, c);
-            centre_gradient(c, g);
+            const float* g = act[i].gradients + 3 * bit;
             double nw[3];
             for (int b = 0; b < 3; ++b) nw[b] = w[b] * g[0] + w[3 + b] * g[1] + w[6 + b] * g[2];
             const double len = std::sqrt(nw[0] * nw[0] + nw[1] * nw[1] + nw[2] * nw[2]);
@@ -647,15 +670,12 @@ struct Engine {
     if (overflow) {
       // Large macro-cells: check the deviation in a second pass over all surface cells.
       for (int i = 0; i < nact; ++i) {
-        const SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(act[i].index)];
         for (int32_t z = box.lo[2]; z < box.hi[2]; ++z)
           for (int32_t y = box.lo[1]; y < box.hi[1]; ++y)
             for (int32_t x = box.lo[0]; x < box.hi[0]; ++x) {
               const int bit = (x - ox) + n * ((y - oy) + n * (z - oz));
               if (!((act[i].bits[bit >> 6] >> (bit & 63)) & 1)) continue;
-              float c[8], g[3];
-              sampler.corners(s.field(), x, y, z, c);
-              centre_gradient(c, g);
+              const float* g = act[i].gradients + 3 * bit;
               double nw[3];
               for (int b = 0; b < 3; ++b) nw[b] = w[b] * g[0] + w[3 + b] * g[1] + w[6 + b] * g[2];
               const double len = std::sqrt(nw[0] * nw[0] + nw[1] * nw[1] + nw[2] * nw[2]);
@@ -715,6 +735,16 @@ struct Engine {
   template <class Cast>
   void scan_grid(bool est, ScanOrder order, Scratch& sc, Cast&& cast) {
     const int gx0 = sc.gx0, gy0 = sc.gy0, gw = sc.gw, gh = sc.gh;
+    if (!est) {  // every pixel of the projection, in any order: nothing to remember
+      for (int gyl = 0; gyl < gh; ++gyl) {
+        const uint8_t* row = &sc.face[static_cast<std::size_t>(gyl * gw)];
+        for (int gxl = 0; gxl < gw; ++gxl)
+          if (const uint8_t f = row[gxl]) cast(gx0 + gxl, gy0 + gyl, (f - 1) / 2, (f - 1) % 2);
+      }
+      return;
+    }
+    sc.status.assign(static_cast<std::size_t>(gw) * static_cast<std::size_t>(gh), 0);
+    sc.skipped.clear();
     auto critical = [&](int x, int y) {
       const double cx = x + 0.5, cy = y + 0.5;
       for (const auto& r : sc.critical)
@@ -724,19 +754,22 @@ struct Engine {
     enum : uint8_t { kUnseen = 0, kHit = 1, kBlank = 2, kSkipped = 3, kDone = 4 };
     // A line stops at a blank pixel outside the critical region once it has had a hit: blanks before the first
     // hit are where the line enters the projection beside the sheet, not past it.
-    bool line_hit = false;
+    bool line_hit = false, any_hit = false;
     auto visit = [&](int x, int y) -> bool {  // false: terminate the scan line here
       const std::size_t gi = static_cast<std::size_t>((y - gy0) * gw + (x - gx0));
       const uint8_t f = sc.face[gi];
       if (!f) return true;
       const Visit v = cast(x, y, (f - 1) / 2, (f - 1) % 2);
       sc.status[gi] = v == Visit::Hit ? kHit : v == Visit::Blank ? kBlank : kDone;
-      if (v == Visit::Hit) line_hit = true;
-      return !(est && v == Visit::Blank && (line_hit || !R.options.est_after_hit) && !critical(x, y));
+      if (v == Visit::Hit) line_hit = any_hit = true;
+      return !(v == Visit::Blank && (line_hit || !R.options.est_after_hit) && !critical(x, y));
     };
     auto skip_rest = [&](int x, int y) {
-      const std::size_t gi = static_cast<std::size_t>((y - gy0) * gw + (x - gx0));
-      if (sc.face[gi] && sc.status[gi] == kUnseen) sc.status[gi] = kSkipped;
+      const int gi = (y - gy0) * gw + (x - gx0);
+      if (sc.face[static_cast<std::size_t>(gi)]) {
+        sc.status[static_cast<std::size_t>(gi)] = kSkipped;
+        sc.skipped.push_back(gi);
+      }
     };
     const bool rows = order == ScanOrder::LeftToRight || order == ScanOrder::RightToLeft;
     const bool forward = order == ScanOrder::LeftToRight || order == ScanOrder::TopToBottom;
@@ -754,7 +787,7 @@ struct Engine {
         }
       }
     }
-    if (!est || !R.options.hole_fill) return;
+    if (!R.options.hole_fill || sc.skipped.empty()) return;
     // Hole recovery: a pixel EST skipped next to one that hit this macro-cell may hide a hit of its own. Casting
     // such pixels and growing from every recovered hit finds each missed region connected to a hit. The search
     // starts from the skipped pixels, which are few, rather than from the hits, which are most of the projection.
@@ -769,31 +802,24 @@ struct Engine {
         sc.queue.push_back(gi);
       }
     };
+    auto next_to = [&](int gi, uint8_t what) {
+      const int gxl = gi % gw, gyl = gi / gw;
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int nx = gxl + dx, ny = gyl + dy;
+          if (nx >= 0 && ny >= 0 && nx < gw && ny < gh && sc.status[static_cast<std::size_t>(ny * gw + nx)] == what)
+            return true;
+        }
+      return false;
+    };
     sc.queue.clear();
-    bool any_hit = false;
-    for (int gyl = 0; gyl < gh; ++gyl)
-      for (int gxl = 0; gxl < gw; ++gxl) {
-        const int gi = gyl * gw + gxl;
-        const uint8_t st = sc.status[static_cast<std::size_t>(gi)];
-        any_hit |= st == kHit;
-        if (st != kSkipped) continue;
-        bool next_to_hit = false;
-        for (int dy = -1; dy <= 1 && !next_to_hit; ++dy)
-          for (int dx = -1; dx <= 1; ++dx) {
-            const int nx = gxl + dx, ny = gyl + dy;
-            if (nx < 0 || ny < 0 || nx >= gw || ny >= gh) continue;
-            if (sc.status[static_cast<std::size_t>(ny * gw + nx)] == kHit) {
-              next_to_hit = true;
-              break;
-            }
-          }
-        if (next_to_hit) recover(gi);
-      }
-    if (!any_hit && !R.options.est_after_hit) {
+    if (any_hit) {
+      for (int gi : sc.skipped)
+        if (sc.status[static_cast<std::size_t>(gi)] == kSkipped && next_to(gi, kHit)) recover(gi);
+    } else if (!R.options.est_after_hit) {
       // Under the first-blank rule a macro-cell without a single hit may have stopped every line before its sheet:
       // nothing to grow from, so its skipped pixels are all cast.
-      for (int i = 0; i < gw * gh; ++i)
-        if (sc.status[static_cast<std::size_t>(i)] == kSkipped) recover(i);
+      for (int gi : sc.skipped) recover(gi);
     }
     for (std::size_t qi = 0; qi < sc.queue.size(); ++qi) {
       const int gi = sc.queue[qi];
@@ -1102,8 +1128,10 @@ Renderer::~Renderer() = default;
 void Renderer::set_scene(const Scene& scene, const std::string& path) { impl_->setup_scene(scene, path); }
 const RenderOptions& Renderer::options() const { return impl_->options; }
 void Renderer::set_options(const RenderOptions& o) {
-  // The cached sub-cell masks are only made when a sub-cell footprint is on: a change there empties the caches.
-  const bool refill = o.footprint != impl_->options.footprint || o.footprint_subcells != impl_->options.footprint_subcells;
+  // The cached sub-cell masks and centre gradients are only made when a sub-cell footprint or EST is on: a change
+  // there empties the caches.
+  const bool refill = o.footprint != impl_->options.footprint ||
+                      o.footprint_subcells != impl_->options.footprint_subcells || o.est != impl_->options.est;
   impl_->options = o;
   if (refill) impl_->setup_scene(impl_->scene, "scene");
 }

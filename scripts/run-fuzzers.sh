@@ -2,9 +2,9 @@
 # Runs every libFuzzer target in DIR for SECONDS each, starting from its seed corpus CORPUS/<target>/, and fails if
 # any target finds a crash, a leak, a timeout or runs out of memory.
 #   scripts/run-fuzzers.sh DIR CORPUS SECONDS [TARGET...]
-# The fuzzers grow their corpus as they go; they work on a copy in a temporary folder so that the committed seeds
-# stay small. Findings are kept in $FUZZ_ARTIFACTS (default DIR/../fuzz-artifacts), one folder per target, to be
-# reproduced with `DIR/TARGET FILE`. With FUZZ_KEEP_CORPUS=FOLDER the grown corpus of each target is copied to
+# The fuzzers grow their corpus as they go; they work on a copy in a temporary folder (seeds plus the committed
+# grown corpus CORPUS/corpus/<target>.tar.gz) so that the committed files stay small. Findings are kept in
+# $FUZZ_ARTIFACTS (default DIR/../fuzz-artifacts), one folder per target, to be reproduced with `DIR/TARGET FILE`. With FUZZ_KEEP_CORPUS=FOLDER the grown corpus of each target is copied to
 # FOLDER/<target>/ before the temporary folder goes, to pick new seeds from.
 set -euo pipefail
 
@@ -44,6 +44,11 @@ for t in "${targets[@]}"; do
     cp -R "$corpus/$t/." "$work/$t/"
   else
     echo "$t: no seed corpus in $corpus/$t, starting empty" >&2
+  fi
+  # The corpus earlier sessions grew, minimized with -merge=1: one archive a target, so that it starts where they
+  # stopped instead of from the seeds.
+  if [[ -f "$corpus/corpus/$t.tar.gz" ]]; then
+    tar -xzf "$corpus/corpus/$t.tar.gz" -C "$work/$t"
   fi
   log="$work/$t.log"
   stamp="$work/$t.start"
