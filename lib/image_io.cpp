@@ -2,6 +2,7 @@
 
 #include <OpenImageIO/imageio.h>
 
+#include <algorithm>
 #include <limits>
 
 #include "atomic_file.h"
@@ -33,13 +34,14 @@ void check_geometry(const std::string& path, int width, int height, int channels
 }
 
 void write_pixels(const std::string& path, int width, int height, int channels, OIIO::TypeDesc stored,
-                  OIIO::TypeDesc given, const void* data) {
+                  OIIO::TypeDesc given, const void* data, int png_compression = -1) {
   check_geometry(path, width, height, channels);
   AtomicFile file(path);
   const std::string& temp = file.temp_path();
   auto out = OIIO::ImageOutput::create(temp);
   if (!out) throw InputError(path, "no image format for this file extension: " + one_line(OIIO::geterror()));
   OIIO::ImageSpec spec(width, height, channels, stored);
+  if (png_compression >= 0) spec.attribute("png:compressionLevel", std::min(png_compression, 9));
   if (!out->open(temp, spec)) throw InputError(path, one_line(replace_all(out->geterror(), temp, path)));
   const bool wrote = out->write_image(given, data);
   const bool closed = out->close();
@@ -83,12 +85,14 @@ void write_image(const std::string& path, const Image& image, PixelFormat format
   write_pixels(path, image.width, image.height, image.channels, stored, OIIO::TypeFloat, image.pixels.data());
 }
 
-void write_image_u8(const std::string& path, int width, int height, int channels, const uint8_t* data) {
-  write_pixels(path, width, height, channels, OIIO::TypeDesc::UINT8, OIIO::TypeDesc::UINT8, data);
+void write_image_u8(const std::string& path, int width, int height, int channels, const uint8_t* data,
+                    int png_compression) {
+  write_pixels(path, width, height, channels, OIIO::TypeDesc::UINT8, OIIO::TypeDesc::UINT8, data, png_compression);
 }
 
-void write_image_u16(const std::string& path, int width, int height, int channels, const uint16_t* data) {
-  write_pixels(path, width, height, channels, OIIO::TypeDesc::UINT16, OIIO::TypeDesc::UINT16, data);
+void write_image_u16(const std::string& path, int width, int height, int channels, const uint16_t* data,
+                     int png_compression) {
+  write_pixels(path, width, height, channels, OIIO::TypeDesc::UINT16, OIIO::TypeDesc::UINT16, data, png_compression);
 }
 
 void write_image_f32(const std::string& path, int width, int height, int channels, const float* data) {

@@ -33,8 +33,12 @@ Image read_image(const std::string& path);
 // the range of an integer format are clamped; a format that cannot hold the request (JPEG and float, say)
 // gets the nearest it can. Throws InputError naming `path`.
 void write_image(const std::string& path, const Image& image, PixelFormat format);
-void write_image_u8(const std::string& path, int width, int height, int channels, const uint8_t* data);
-void write_image_u16(const std::string& path, int width, int height, int channels, const uint16_t* data);
+// `png_compression` 0 (none) .. 9 (smallest) sets zlib's level for PNG files; -1 keeps OpenImageIO's default (6).
+// Other formats ignore it. The pixels are the same at every level: only file size and writing time change.
+void write_image_u8(const std::string& path, int width, int height, int channels, const uint8_t* data,
+                    int png_compression = -1);
+void write_image_u16(const std::string& path, int width, int height, int channels, const uint16_t* data,
+                     int png_compression = -1);
 void write_image_f32(const std::string& path, int width, int height, int channels, const float* data);
 
 }  // namespace ve

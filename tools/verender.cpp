@@ -63,7 +63,7 @@ int main(int argc, char** argv) {
   std::string volume_path, labels_path, octree_path, scene_path, camera_path, size = "512x512", output;
   std::string frames_spec, shard, method = "cell", intersection = "exact", stats_path, depth_pattern, ids_pattern,
                                   rays_pattern, est = "off", hole_fill = "off", footprint = "on", est_rule = "after-hit";
-  int threads = 0, tile = 32, footprint_subcells = 2;
+  int threads = 0, tile = 32, footprint_subcells = 2, png_compression = 1;
   bool depth_any = false;
   app.add_option("--volume", volume_path, "The scan")->required();
   app.add_option("--labels", labels_path, "Label volume the octree was built with");
@@ -81,6 +81,11 @@ int main(int argc, char** argv) {
   app.add_option("--threads", threads, "Render threads (0: all cores)")->check(CLI::Range(0, 256));
   app.add_option("--tile", tile, "Tile size in pixels for parallel work")->check(CLI::Range(8, 1024));
   app.add_option("--stats", stats_path, "Per-frame statistics JSON");
+  // At zlib's default level 6, writing a 512x512 PNG took longer than rendering it; level 1 is about 6x faster to
+  // write for files about 30 % larger, with the same pixels.
+  app.add_option("--png-compression", png_compression, "zlib level of PNG outputs, 0 (none) .. 9 (smallest)")
+      ->check(CLI::Range(0, 9))
+      ->capture_default_str();
   app.add_option("--depth", depth_pattern, "Depth images (float EXR, mm along the ray, inf for no hit)");
   app.add_flag("--depth-any", depth_any, "Depth of the first hit of any surface, not only of opaque ones");
   app.add_option("--ids", ids_pattern, "Object-id images (16-bit PNG; 65535 where nothing is hit)");
@@ -162,15 +167,16 @@ int main(int argc, char** argv) {
         const ve::FrameStats st = renderer.render(path[static_cast<std::size_t>(f)], img);
         const std::string out = ve::format_frame(output, f);
         ve::refuse_overwriting_inputs(out, inputs);
-        ve::write_image_u8(out, w, h, 3, img.rgb.data());
+        ve::write_image_u8(out, w, h, 3, img.rgb.data(), png_compression);
         if (!depth_pattern.empty()) ve::write_image_f32(ve::format_frame(depth_pattern, f), w, h, 1, img.depth.data());
-        if (!ids_pattern.empty()) ve::write_image_u16(ve::format_frame(ids_pattern, f), w, h, 1, img.ids.data());
+        if (!ids_pattern.empty())
+          ve::write_image_u16(ve::format_frame(ids_pattern, f), w, h, 1, img.ids.data(), png_compression);
         if (!rays_pattern.empty()) {
           for (std::size_t i = 0; i < img.rays.size(); ++i) {
             const auto c = ve::heat_color(std::min(1.0, img.rays[i] / 8.0));
             std::copy(c.begin(), c.end(), heat.begin() + static_cast<std::ptrdiff_t>(3 * i));
           }
-          ve::write_image_u8(ve::format_frame(rays_pattern, f), w, h, 3, heat.data());
+          ve::write_image_u8(ve::format_frame(rays_pattern, f), w, h, 3, heat.data(), png_compression);
         }
         stats["frames"].push_back({{"index", f},
                                    {"time_ms", st.time_ms},
