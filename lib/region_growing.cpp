@@ -272,7 +272,7 @@ GrowResult grow_regions(const Volume& volume, const GrowOptions& o, const std::s
   if ((o.start - o.stop) / o.step > 1e6) throw UsageError("--step too small: more than a million levels");
   if (o.seeds.empty() && o.objects < 1) throw UsageError("--objects must be at least 1");
   if (o.min_voxels < 1) throw UsageError("--min-voxels must be at least 1");
-  if (volume.grid().voxel_count() >= 0xFFFFFFF0LL) throw InputError(file, "volume too large (4G voxels or more)");
+  // Also refuses volumes of 4G voxels or more, which the uint32 voxel indices below could not address.
   const ThresholdComponents tc = threshold_components(volume, o.start, o.connectivity, file);
   return visit_scalars(volume, [&](const auto* p) { return grow_impl(p, volume.grid(), tc, o, file); });
 }

@@ -802,35 +802,31 @@ struct Engine {
         sc.queue.push_back(gi);
       }
     };
-    auto next_to = [&](int gi, uint8_t what) {
+    // Calls f(neighbour) for the 8 neighbours of grid pixel gi inside the grid until f returns true.
+    auto any_neighbour = [&](int gi, auto&& f) {
       const int gxl = gi % gw, gyl = gi / gw;
       for (int dy = -1; dy <= 1; ++dy)
         for (int dx = -1; dx <= 1; ++dx) {
           const int nx = gxl + dx, ny = gyl + dy;
-          if (nx >= 0 && ny >= 0 && nx < gw && ny < gh && sc.status[static_cast<std::size_t>(ny * gw + nx)] == what)
-            return true;
+          if (nx >= 0 && ny >= 0 && nx < gw && ny < gh && f(ny * gw + nx)) return true;
         }
       return false;
     };
+    auto status_of = [&](int gi) { return sc.status[static_cast<std::size_t>(gi)]; };
     sc.queue.clear();
     if (any_hit) {
       for (int gi : sc.skipped)
-        if (sc.status[static_cast<std::size_t>(gi)] == kSkipped && next_to(gi, kHit)) recover(gi);
+        if (status_of(gi) == kSkipped && any_neighbour(gi, [&](int ni) { return status_of(ni) == kHit; })) recover(gi);
     } else if (!R.options.est_after_hit) {
       // Under the first-blank rule a macro-cell without a single hit may have stopped every line before its sheet:
       // nothing to grow from, so its skipped pixels are all cast.
       for (int gi : sc.skipped) recover(gi);
     }
-    for (std::size_t qi = 0; qi < sc.queue.size(); ++qi) {
-      const int gi = sc.queue[qi];
-      const int gxl = gi % gw, gyl = gi / gw;
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx) {
-          const int nx = gxl + dx, ny = gyl + dy;
-          if (nx < 0 || ny < 0 || nx >= gw || ny >= gh) continue;
-          if (sc.status[static_cast<std::size_t>(ny * gw + nx)] == kSkipped) recover(ny * gw + nx);
-        }
-    }
+    for (std::size_t qi = 0; qi < sc.queue.size(); ++qi)
+      any_neighbour(sc.queue[qi], [&](int ni) {
+        if (status_of(ni) == kSkipped) recover(ni);
+        return false;
+      });
   }
 
   // ---- octree traversal per tile, front to back, culled by the tile's frustum (section 5) ----

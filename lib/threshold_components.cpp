@@ -36,12 +36,12 @@ ThresholdComponents label_runs(const T* p, const std::array<int64_t, 3>& size, d
   std::vector<ThresholdComponents::Run>& runs = out.runs;
   std::vector<uint32_t> parent;
   const int64_t nx = size[0], ny = size[1], nz = size[2], nxy = nx * ny;
-  // Run index ranges per row of the previous and the current slice: row j's runs are [first[j], first[j + 1]).
+  // Run index ranges per row of the previous and the current slice: row j's runs are [slice[j], slice[j + 1]).
   std::vector<uint32_t> previous_slice(static_cast<std::size_t>(ny) + 1, 0), this_slice(previous_slice.size(), 0);
   // 26-neighbours also touch across a corner: runs one voxel apart along x count as overlapping.
   const int64_t reach = connectivity == 26 ? 1 : 0;
 
-  // Joins the run just made, [a, b), with the runs of an earlier row (held in [lo, hi) of `runs`) whose voxels
+  // Joins the run just made, [a, b), with the runs of an earlier row (held in [cursor, hi) of `runs`) whose voxels
   // touch it once moved by `offset` (that row's distance in linear index). `cursor` only moves forward: the
   // runs of a row come in increasing order, and so do those of the row being labelled.
   auto join_row = [&](uint32_t self, int64_t a, int64_t b, int64_t offset, uint32_t& cursor, uint32_t hi) {

@@ -4,8 +4,9 @@
 #   scripts/run-fuzzers.sh DIR CORPUS SECONDS [TARGET...]
 # The fuzzers grow their corpus as they go; they work on a copy in a temporary folder (seeds plus the committed
 # grown corpus CORPUS/corpus/<target>.tar.gz) so that the committed files stay small. Findings are kept in
-# $FUZZ_ARTIFACTS (default DIR/../fuzz-artifacts), one folder per target, to be reproduced with `DIR/TARGET FILE`. With FUZZ_KEEP_CORPUS=FOLDER the grown corpus of each target is copied to
-# FOLDER/<target>/ before the temporary folder goes, to pick new seeds from.
+# $FUZZ_ARTIFACTS (default DIR/../fuzz-artifacts), one folder per target, to be reproduced with `DIR/TARGET FILE`.
+# With FUZZ_KEEP_CORPUS=FOLDER the grown corpus of each target is copied to FOLDER/<target>/ before the temporary
+# folder goes, to pick new seeds from.
 set -euo pipefail
 
 if [[ $# -lt 3 ]]; then
