@@ -58,7 +58,12 @@ struct FieldSampler {
         return o.outside;
       return o.field[a + o.box_size[0] * (b + o.box_size[1] * c)];
     }
-    const int64_t idx = index(i, j, k);
+    return labelled(o, index(i, j, k));
+  }
+
+  // A masked or lifted object at voxel idx: the scan where the label is the object's (raised by the offset when
+  // lifted), elsewhere the scan clamped to the floor.
+  float labelled(const ObjectFieldView& o, int64_t idx) const {
     const float s = static_cast<float>(scan[idx]);
     if (labels && static_cast<uint32_t>(labels[idx]) == o.label) return o.kind == FieldKind::Lifted ? s + o.offset : s;
     return std::min(s, o.floor);
@@ -83,6 +88,12 @@ struct FieldSampler {
       c[7] = static_cast<float>(scan[idx + sz + sy + 1]);
       return;
     }
+    if (o->kind != FieldKind::Volume) {  // a cell's corners are always inside the scan: no bounds to test
+      const int64_t idx = index(i, j, k);
+      const int64_t offsets[8] = {0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1};
+      for (int n = 0; n < 8; ++n) c[n] = labelled(*o, idx + offsets[n]);
+      return;
+    }
     for (int n = 0; n < 8; ++n) c[n] = object(*o, i + (n & 1), j + ((n >> 1) & 1), k + ((n >> 2) & 1));
   }
 
@@ -100,40 +111,26 @@ struct FieldSampler {
     return g;
   }
 
-  // The central-difference gradient interpolated trilinearly at (fx, fy, fz) in cell (i,j,k). Inside the volume and
-  // on the organ field it reads the scan directly, one axis at a time (lerp along the axis, then bilinear across);
-  // elsewhere it goes through corner_gradients().
-  void interpolated_gradient(const ObjectFieldView* o, int64_t i, int64_t j, int64_t k, float fx, float fy, float fz,
-                             float g[3]) const {
-    const bool interior = i >= 1 && j >= 1 && k >= 1 && i + 2 < size[0] && j + 2 < size[1] && k + 2 < size[2];
-    if (!o && interior) {
-      const T* base = scan + index(i, j, k);
-      const int64_t stride[3] = {1, sy, sz};
-      const float f[3] = {fx, fy, fz};
-      for (int a = 0; a < 3; ++a) {
-        const int b = (a + 1) % 3, c = (a + 2) % 3;  // the two axes across
-        const int64_t sa = stride[a], sb = stride[b], sc = stride[c];
-        float across[4];
-        for (int q = 0; q < 4; ++q) {
-          const T* p = base + (q & 1) * sb + (q >> 1) * sc;
-          const float d0 = static_cast<float>(p[sa]) - static_cast<float>(p[-sa]);
-          const float d1 = static_cast<float>(p[2 * sa]) - static_cast<float>(p[0]);
-          across[q] = 0.5f * (d0 + f[a] * (d1 - d0));
-        }
-        const float lo = across[0] + f[b] * (across[1] - across[0]);
-        const float hi = across[2] + f[b] * (across[3] - across[2]);
-        g[a] = lo + f[c] * (hi - lo);
-      }
-      return;
-    }
-    float gc[8][3];
-    corner_gradients(o, i, j, k, gc);
-    g[0] = g[1] = g[2] = 0;
-    for (int q = 0; q < 8; ++q) {
-      const float w = ((q & 1) ? fx : 1 - fx) * ((q & 2) ? fy : 1 - fy) * ((q & 4) ? fz : 1 - fz);
-      g[0] += w * gc[q][0];
-      g[1] += w * gc[q][1];
-      g[2] += w * gc[q][2];
+  // The 32 voxels of the 4x4x4 neighbourhood at `base` that central differences at its inner 2x2x2 corners use
+  // (those with at most one coordinate on the rim), into b[z][y][x].
+  template <class Sample>
+  void gather_neighbourhood(int64_t base, float b[4][4][4], Sample&& sample) const {
+    struct At {
+      int8_t x, y, z;
+    };
+    static constexpr auto kAt = [] {
+      std::array<At, 32> at{};
+      int n = 0;
+      for (int8_t z = 0; z < 4; ++z)
+        for (int8_t y = 0; y < 4; ++y)
+          for (int8_t x = 0; x < 4; ++x)
+            if ((x == 0 || x == 3) + (y == 0 || y == 3) + (z == 0 || z == 3) <= 1) at[static_cast<std::size_t>(n++)] = {x, y, z};
+      return at;
+    }();
+#pragma GCC unroll 32
+    for (int q = 0; q < 32; ++q) {
+      const At a = kAt[static_cast<std::size_t>(q)];
+      b[a.z][a.y][a.x] = sample(base + a.x + a.y * sy + a.z * sz);
     }
   }
 
@@ -148,22 +145,27 @@ struct FieldSampler {
     }
     float b[4][4][4];  // [z][y][x]
     const bool interior = i >= 1 && j >= 1 && k >= 1 && i + 2 < size[0] && j + 2 < size[1] && k + 2 < size[2];
-    if (!o && interior) {
-      // The common case, without clamping: the 32 samples the central differences use, straight from the scan.
-      const T* base = scan + index(i - 1, j - 1, k - 1);
-      for (int z = 0; z < 4; ++z)
-        for (int y = 0; y < 4; ++y) {
-          const bool zy_edge = (z == 0 || z == 3) || (y == 0 || y == 3);
-          const bool zy_corner = (z == 0 || z == 3) && (y == 0 || y == 3);
-          if (zy_corner) continue;
-          const T* row = base + z * sz + y * sy;
-          if (zy_edge) {
-            b[z][y][1] = static_cast<float>(row[1]);
-            b[z][y][2] = static_cast<float>(row[2]);
-          } else {
-            for (int x = 0; x < 4; ++x) b[z][y][x] = static_cast<float>(row[x]);
-          }
+    if (interior && (!o || o->kind != FieldKind::Volume)) {
+      // The common case, without clamping: the 32 samples the central differences use, straight from the scan (and
+      // the labels, for an object).
+      const int64_t base = index(i - 1, j - 1, k - 1);
+      if (o) {
+        // Locals, so that the stores into b need not be assumed to change them.
+        const uint32_t label = o->label;
+        const float floor = o->floor, lift = o->kind == FieldKind::Lifted ? o->offset : 0.0f;
+        const T* const s = scan;
+        const L* const l = labels;
+        if (l) {
+          gather_neighbourhood(base, b, [=](int64_t idx) {
+            const float v = static_cast<float>(s[idx]);
+            return static_cast<uint32_t>(l[idx]) == label ? v + lift : std::min(v, floor);
+          });
+        } else {
+          gather_neighbourhood(base, b, [=](int64_t idx) { return std::min(static_cast<float>(s[idx]), floor); });
         }
+      } else {
+        gather_neighbourhood(base, b, [&](int64_t idx) { return organ(idx); });
+      }
       for (int c = 0; c < 8; ++c) {
         const int x = 1 + (c & 1), y = 1 + ((c >> 1) & 1), z = 1 + ((c >> 2) & 1);
         g[c][0] = 0.5f * (b[z][y][x + 1] - b[z][y][x - 1]);

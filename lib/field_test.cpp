@@ -7,31 +7,42 @@
 
 namespace {
 
-// The direct interior path of interpolated_gradient() against the slower one through the corner gradients.
-TEST(FieldSampler, InterpolatedGradientMatchesTheCornerGradients) {
+// The direct paths (interior cells, organ and labelled objects read straight from the scan and the labels) against
+// the per-sample ones: corner_gradients() against gradient() at each corner, corners() against value().
+TEST(FieldSampler, CornerGradientsAndCornersMatchThePerSampleDefinition) {
   const std::array<int64_t, 3> n{7, 6, 8};
-  std::vector<int16_t> scan(static_cast<std::size_t>(n[0] * n[1] * n[2]));
+  const std::size_t voxels = static_cast<std::size_t>(n[0] * n[1] * n[2]);
+  std::vector<int16_t> scan(voxels);
+  std::vector<uint8_t> labels(voxels);
   uint32_t state = 12345;
-  for (auto& v : scan) {
+  for (std::size_t v = 0; v < voxels; ++v) {
     state = state * 1664525u + 1013904223u;
-    v = static_cast<int16_t>(static_cast<int>(state >> 20) - 2048);
+    scan[v] = static_cast<int16_t>(static_cast<int>(state >> 20) - 2048);
+    labels[v] = static_cast<uint8_t>((state >> 8) % 3);
   }
-  const ve::FieldSampler<int16_t, uint8_t> s(scan.data(), nullptr, n);
-  for (int64_t k = 0; k + 1 < n[2]; ++k)
-    for (int64_t j = 0; j + 1 < n[1]; ++j)
-      for (int64_t i = 0; i + 1 < n[0]; ++i) {
-        const float f[3] = {0.25f, 0.5f, 0.875f};
-        float fast[3];
-        s.interpolated_gradient(nullptr, i, j, k, f[0], f[1], f[2], fast);
-        float gc[8][3];
-        s.corner_gradients(nullptr, i, j, k, gc);
-        for (int a = 0; a < 3; ++a) {
-          float slow = 0;
-          for (int q = 0; q < 8; ++q)
-            slow += ((q & 1) ? f[0] : 1 - f[0]) * ((q & 2) ? f[1] : 1 - f[1]) * ((q & 4) ? f[2] : 1 - f[2]) * gc[q][a];
-          EXPECT_NEAR(fast[a], slow, 1e-3f * (1 + std::abs(slow))) << i << " " << j << " " << k << " axis " << a;
+  const ve::FieldSampler<int16_t, uint8_t> s(scan.data(), labels.data(), n);
+  ve::ObjectFieldView masked, lifted;
+  masked.label = 1;
+  masked.kind = ve::FieldKind::Masked;
+  masked.floor = -100;
+  lifted.label = 2;
+  lifted.kind = ve::FieldKind::Lifted;
+  lifted.offset = 300;
+  lifted.floor = 50;
+  for (const ve::ObjectFieldView* o : std::vector<const ve::ObjectFieldView*>{nullptr, &masked, &lifted})
+    for (int64_t k = 0; k + 1 < n[2]; ++k)
+      for (int64_t j = 0; j + 1 < n[1]; ++j)
+        for (int64_t i = 0; i + 1 < n[0]; ++i) {
+          float gc[8][3], c[8];
+          s.corner_gradients(o, i, j, k, gc);
+          s.corners(o, i, j, k, c);
+          for (int q = 0; q < 8; ++q) {
+            const int64_t x = i + (q & 1), y = j + ((q >> 1) & 1), z = k + (q >> 2);
+            const auto g = s.gradient(o, x, y, z);
+            for (int a = 0; a < 3; ++a) EXPECT_EQ(gc[q][a], g[static_cast<std::size_t>(a)]) << i << " " << j << " " << k << " corner " << q;
+            EXPECT_EQ(c[q], s.value(o, x, y, z));
+          }
         }
-      }
 }
 
 }  // namespace

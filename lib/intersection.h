@@ -70,30 +70,30 @@ bool no_crossing(const Cubic<Real>& g, Real len, Real g_end) {
 }
 
 // The crossing inside [lo, hi], given that g(lo) and g(hi) differ in inside-ness (g > 0) and g is monotonic there:
-// regula falsi with the Illinois modification, which converges superlinearly where bisection would need ~22 steps.
+// Newton's method from the regula falsi point, kept inside the shrinking bracket (bisection where a step would leave
+// it). On a monotonic piece Newton converges quadratically: about 3 steps to the tolerance, where regula falsi with
+// the Illinois modification took about 10.
 template <class Real>
 Real refine_root(const Cubic<Real>& g, Real lo, Real hi, Real glo) {
-  Real ghi = g(hi);
+  const Real ghi = g(hi);
   const Real tol = (hi - lo) * (sizeof(Real) == 8 ? Real(1e-12) : Real(2e-6));
-  int stale = 0;  // which end was kept twice in a row: -1 lo, +1 hi
-  Real s = lo;
+  const bool lo_inside = glo > 0;
+  const Real den = glo - ghi;
+  Real s = den != 0 ? lo + (hi - lo) * glo / den : Real(0.5) * (lo + hi);
+  if (!(s > lo && s < hi)) s = Real(0.5) * (lo + hi);
   for (int i = 0; i < 40; ++i) {
-    const Real den = glo - ghi;
-    s = den != 0 ? lo + (hi - lo) * glo / den : Real(0.5) * (lo + hi);
-    if (!(s > lo && s < hi)) s = Real(0.5) * (lo + hi);
     const Real gs = g(s);
-    if ((gs > 0) == (glo > 0)) {
+    if (gs == 0) return s;
+    if ((gs > 0) == lo_inside) {
       lo = s;
-      glo = gs;
-      if (stale == -1) ghi *= Real(0.5);
-      stale = -1;
     } else {
       hi = s;
-      ghi = gs;
-      if (stale == 1) glo *= Real(0.5);
-      stale = 1;
     }
-    if (hi - lo <= tol || gs == 0) break;
+    const Real slope = (Real(3) * g.k3 * s + Real(2) * g.k2) * s + g.k1;
+    Real next = slope != 0 ? s - gs / slope : Real(0.5) * (lo + hi);
+    if (!(next > lo && next < hi)) next = Real(0.5) * (lo + hi);
+    if (std::abs(next - s) <= tol || hi - lo <= tol) return next;
+    s = next;
   }
   return s;
 }

@@ -79,11 +79,23 @@ struct alignas(64) Scratch {
   std::vector<uint64_t> bits;  // for entries computed without being stored
   std::vector<uint64_t> halves;
   std::vector<float> gradients;  // for entries computed without being stored
+  // The corner gradients of recently shaded cells, direct-mapped by cell position: neighbouring pixels mostly hit
+  // the same cells, and reading a cell's 4x4x4 neighbourhood costs more than the rest of its shading.
+  struct CachedGradients {
+    int64_t key;  // cell linear index * 65536 + object, -1 empty
+    float g[8][3];
+  };
+  static constexpr int kGradientCacheBits = 10;
+  std::vector<CachedGradients> gradient_cache;
   std::vector<Ray<float>> rays;  // the current tile's pixel rays
   PixelRect ray_rect{0, 0, 0, 0};
   int64_t local_rays = 0, macro_cells = 0;
   // Pixels of the current tile not yet terminated; only this thread touches it.
   int32_t tile_open = 0;
+  // The same pixels as one bit each, row by row (open_words words a row): a macro-cell or octree node whose
+  // projection covers terminated pixels only is skipped before any footprint or local ray is made for it.
+  std::vector<uint64_t> open_bits;
+  int open_words = 0;
 };
 
 struct FrameContext {
@@ -171,6 +183,7 @@ struct Engine {
   const T* organ_ranges;
   int n;  // macro-cell size
   Int3 cells;
+  Scratch* scratch = nullptr;  // this thread's
 
   Engine(Renderer::Impl& r, FrameImages& o)
       : R(r), F(r.frame), out(o), organ_ranges(r.octree.organ_ranges<T>()), n(r.octree.macro_cell()),
@@ -247,10 +260,31 @@ struct Engine {
   // Phong with a head light (section 5). The world normal is W^T g for the index gradient g and the world-to-index
   // matrix W, and n . d_world = g . (W d_world) = g . d for the ray's index-space direction d (index units per mm
   // along a unit world direction), so the world direction itself is never needed.
+  // The central-difference gradients at the corners of cell c of the surface's field, from the thread's cache.
+  const float (*corner_gradients(const SurfaceRuntime& s, const int32_t c[3]))[3] {
+    const int64_t cell = c[0] + int64_t(cells[0]) * (c[1] + int64_t(cells[1]) * c[2]);
+    const int64_t key = cell * 65536 + s.object_id;
+    // 16 x 8 x 8 neighbouring cells map to distinct entries.
+    const std::size_t slot = static_cast<std::size_t>((c[0] & 15) | ((c[1] & 7) << 4) | ((c[2] & 7) << 7));
+    Scratch::CachedGradients& e = scratch->gradient_cache[slot];
+    if (e.key != key) {
+      sampler.corner_gradients(s.field(), c[0], c[1], c[2], e.g);
+      e.key = key;
+    }
+    return e.g;
+  }
+
   void shade(const SurfaceRuntime& s, const int32_t c[3], float fx, float fy, float fz, const float d[3],
-             float rgb[3]) const {
-    float g[3];
-    sampler.interpolated_gradient(s.field(), c[0], c[1], c[2], fx, fy, fz, g);
+             float rgb[3]) {
+    const float (*gc)[3] = corner_gradients(s, c);
+    const float wx[2] = {1 - fx, fx}, wy[2] = {1 - fy, fy}, wz[2] = {1 - fz, fz};
+    float g[3] = {0, 0, 0};
+    for (int q = 0; q < 8; ++q) {
+      const float w = wx[q & 1] * wy[(q >> 1) & 1] * wz[q >> 2];
+      g[0] += w * gc[q][0];
+      g[1] += w * gc[q][1];
+      g[2] += w * gc[q][2];
+    }
     const float* m = F.w2i_f;
     float nw[3];
     for (int b = 0; b < 3; ++b) nw[b] = m[b] * g[0] + m[3 + b] * g[1] + m[6 + b] * g[2];
@@ -465,17 +499,33 @@ struct Engine {
       ++sc.local_rays;
       ++out.rays[static_cast<std::size_t>(px)];
       const bool hit = local_ray(px, ray, box, start, m, act, nact, combined);
-      if (p.terminated) --open;
+      if (p.terminated) {
+        --open;
+        close_pixel(sc, x, y);
+      }
       return hit ? Visit::Hit : Visit::Blank;
     };
     if (rr == RasterResult::Fallback) {
+      if (count_open(sc, rect.x0, rect.x1, rect.y0, rect.y1) == 0) return;
       for (int y = rect.y0; y < rect.y1; ++y)
         for (int x = rect.x0; x < rect.x1; ++x) cast(x, y, -1, 0);
       return;
     }
     build_grid(rect, sc);
+    // Occlusion culling: everything this macro-cell covers is already opaque (front to back, so nothing here shows).
+    const int open_pixels = count_open(sc, sc.gx0, sc.gx0 + sc.gw, sc.gy0, sc.gy0 + sc.gh);
+    if (open_pixels == 0) return;
     if (R.options.footprint) {
-      switch (R.options.footprint_subcells) {
+      // Far macro-cells project to a few pixels but hold as many surface cells as near ones: there a local ray per
+      // open pixel costs less than projecting every (sub-)cell.
+      int surface_cells = 0;
+      for (std::size_t w = 0; w < words; ++w) surface_cells += std::popcount(combined[w]);
+      const double per_cell = static_cast<double>(open_pixels) / surface_cells;
+      const int sub = per_cell < R.options.footprint_min_pixels_per_cell ? 0
+                      : per_cell < R.options.subcell_min_pixels_per_cell ? 1
+                                                                         : R.options.footprint_subcells;
+      switch (sub) {
+        case 0: break;
         case 1: cull_to_footprint<1>(m, box, act, nact, sc); break;
         case 2: cull_to_footprint<2>(m, box, act, nact, sc); break;
         default: cull_to_footprint<kSubcells>(m, box, act, nact, sc); break;
@@ -484,6 +534,41 @@ struct Engine {
     ScanOrder order = ScanOrder::LeftToRight;
     const bool est = R.options.est && est_setup(m, box, act, nact, sc, order);
     scan_grid(est, order, sc, cast);
+  }
+
+  // ---- the tile's open (not yet terminated) pixels ----
+  static void reset_open(const PixelRect& rect, Scratch& sc) {
+    const int w = rect.x1 - rect.x0, h = rect.y1 - rect.y0;
+    sc.open_words = (w + 63) / 64;
+    sc.open_bits.assign(static_cast<std::size_t>(sc.open_words) * static_cast<std::size_t>(h), ~uint64_t{0});
+    if (w % 64)
+      for (int y = 0; y < h; ++y)
+        sc.open_bits[static_cast<std::size_t>(y * sc.open_words + sc.open_words - 1)] = (uint64_t{1} << (w % 64)) - 1;
+  }
+  static void close_pixel(Scratch& sc, int x, int y) {
+    const int lx = x - sc.ray_rect.x0, ly = y - sc.ray_rect.y0;
+    sc.open_bits[static_cast<std::size_t>(ly * sc.open_words + lx / 64)] &= ~(uint64_t{1} << (lx % 64));
+  }
+  // How many pixels of [x0, x1) x [y0, y1) (screen pixels, clipped to the tile) are still open.
+  static int count_open(const Scratch& sc, int x0, int x1, int y0, int y1) {
+    const PixelRect& t = sc.ray_rect;
+    x0 = std::max(x0, t.x0) - t.x0;
+    x1 = std::min(x1, t.x1) - t.x0;
+    y0 = std::max(y0, t.y0) - t.y0;
+    y1 = std::min(y1, t.y1) - t.y0;
+    if (x0 >= x1 || y0 >= y1) return 0;
+    const int w0 = x0 / 64, w1 = (x1 - 1) / 64;
+    int count = 0;
+    for (int y = y0; y < y1; ++y) {
+      const uint64_t* row = &sc.open_bits[static_cast<std::size_t>(y * sc.open_words)];
+      for (int w = w0; w <= w1; ++w) {
+        uint64_t bits = row[w];
+        if (w == w0) bits &= ~uint64_t{0} << (x0 % 64);
+        if (w == w1 && x1 % 64) bits &= (uint64_t{1} << (x1 % 64)) - 1;
+        count += std::popcount(bits);
+      }
+    }
+    return count;
   }
 
   // The projection as a small grid of entry-face codes over its bounding rows and columns within the tile.
@@ -917,6 +1002,7 @@ struct Engine {
 
   void cell_tile(const PixelRect& rect, Scratch& sc, int32_t& open) {
     tile_rays(rect, sc);
+    reset_open(rect, sc);
     Plane planes[5];
     tile_planes(rect, planes);
     uint32_t mask = 0;
@@ -999,6 +1085,10 @@ void Renderer::Impl::render_tiles(FrameImages& out) {
   auto work = [&](int ti) {
     Engine<T, L> eng(*this, out);
     Scratch& sc = scratch[static_cast<std::size_t>(ti)];
+    eng.scratch = &sc;
+    // A new frame may come with another scene's objects: forget the cached gradients.
+    sc.gradient_cache.resize(std::size_t{1} << Scratch::kGradientCacheBits);
+    for (auto& e : sc.gradient_cache) e.key = -1;
     sc.local_rays = sc.macro_cells = 0;
     sc.holes_detected = sc.holes_filled = 0;
     while (true) {

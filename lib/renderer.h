@@ -28,6 +28,11 @@ struct RenderOptions {
   bool depth_any = false;  // depth of the first hit of any surface rather than of the first opaque one
   bool footprint = true;   // rasterize only the projections of surface cells (exact; our addition)
   int footprint_subcells = 2;  // 1, 2 or 4: the footprint from cells, half-cells or quarter-cells that straddle
+  // The footprint costs work per surface cell, a local ray per pixel: in a macro-cell whose open (not yet opaque)
+  // pixels number fewer than these per surface cell, the footprint is made from whole cells, or not at all. 0 and 0:
+  // always the footprint of footprint_subcells.
+  double footprint_min_pixels_per_cell = 4;
+  double subcell_min_pixels_per_cell = 16;
   bool est = false;        // early scan line termination (section 5.2)
   bool hole_fill = false;  // recover pixels EST left wrongly blank
   bool est_after_hit = true;  // a line stops only at a blank after a hit (false: the paper's first blank)

@@ -3,6 +3,7 @@
 // benchmark (scripts/bench-frames.sh) covers sequences, scenes and threads.
 #include <benchmark/benchmark.h>
 
+#include "object_field.h"
 #include "renderer.h"
 #include "scene_data.h"
 
@@ -57,5 +58,40 @@ BENCHMARK(BM_Frame)
     ->Args({1, 0, 2})
     ->Unit(benchmark::kMillisecond)
     ->MinTime(2.0);
+
+// Background objects: the aorta of the committed reference mask as a masked object (label 1), seen from the same
+// endoscopic camera without the wall, alone and behind the wall at opacity 0.35: the object-field paths (labels
+// read per sample) and occlusion of the octree's far macro-cells.
+struct AortaFixture {
+  ve::Volume labels = ve::load_labels(std::string(VE_TESTDATA_DIR) + "/chest-cta/ref-aorta.nii.gz", fixture().scan.grid());
+  ve::Octree octree = ve::Octree::build(fixture().scan, &labels, ve::default_object_fields(labels), 4);
+};
+
+void BM_FrameAorta(benchmark::State& state) {
+  Fixture& f = fixture();
+  static AortaFixture a;
+  ve::Scene scene;
+  if (state.range(0)) {
+    ve::Surface wall;
+    wall.threshold = -500;
+    wall.opacity = 0.35f;
+    scene.surfaces.push_back(wall);
+  }
+  ve::Surface aorta;
+  aorta.object = 1;
+  aorta.threshold = 150;
+  scene.surfaces.push_back(aorta);
+  ve::RenderOptions o;
+  o.threads = 1;
+  ve::Renderer r(f.scan, &a.labels, a.octree, scene, o);
+  ve::FrameImages img;
+  img.width = img.height = 512;
+  ve::FrameStats st = r.render(f.camera, img);
+  for (auto _ : state) st = r.render(f.camera, img);
+  state.counters["local_rays_per_pixel"] = st.local_rays_per_pixel;
+  state.counters["pixels_hit"] = static_cast<double>(st.pixels_hit);
+}
+// Argument: the wall in front (1) or not (0).
+BENCHMARK(BM_FrameAorta)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
 }  // namespace

@@ -74,11 +74,15 @@ Scene one_surface(double threshold, uint32_t object = 0, float opacity = 1) {
 void expect_cell_equals_conventional(const Volume& v, const Volume* labels, const Octree& t, const Scene& s,
                                      const CameraFrame& c, int size = 96, const char* what = "") {
   const auto b = render(v, labels, t, s, c, Method::Conventional, Intersection::Exact, size);
-  // Every exact setting of the cell method: no footprint, and footprints from cells, half- and quarter-cells.
-  for (int variant = 0; variant < 4; ++variant) {
+  // Every exact setting of the cell method: no footprint, footprints from cells, half- and quarter-cells in every
+  // macro-cell, and the default, which picks one of these per macro-cell by its open pixels per surface cell.
+  for (int variant = 0; variant < 5; ++variant) {
     RenderOptions o;
-    o.footprint = variant > 0;
-    o.footprint_subcells = variant == 3 ? 4 : variant;
+    if (variant < 4) {
+      o.footprint = variant > 0;
+      o.footprint_subcells = variant == 3 ? 4 : variant;
+      o.footprint_min_pixels_per_cell = o.subcell_min_pixels_per_cell = 0;
+    }
     const auto a = render(v, labels, t, s, c, Method::Cell, Intersection::Exact, size, nullptr, o);
     expect_no_nan(a);
     const Agreement g = compare(a, b, 1e-4, 1);

@@ -64,6 +64,8 @@ int main(int argc, char** argv) {
   std::string frames_spec, shard, method = "cell", intersection = "exact", stats_path, depth_pattern, ids_pattern,
                                   rays_pattern, est = "off", hole_fill = "off", footprint = "on", est_rule = "after-hit";
   int threads = 0, tile = 32, footprint_subcells = 2, png_compression = 1;
+  double footprint_min_pixels = ve::RenderOptions{}.footprint_min_pixels_per_cell,
+         subcell_min_pixels = ve::RenderOptions{}.subcell_min_pixels_per_cell;
   bool depth_any = false;
   app.add_option("--volume", volume_path, "The scan")->required();
   app.add_option("--labels", labels_path, "Label volume the octree was built with");
@@ -97,6 +99,13 @@ int main(int argc, char** argv) {
                  "Footprint from the cells (1), half-cells (2) or quarter-cells (4) that straddle a threshold: finer "
                  "casts fewer local rays but projects more")
       ->check(CLI::IsMember({1, 2, 4}))->capture_default_str();
+  app.add_option("--footprint-min-pixels", footprint_min_pixels,
+                 "No footprint in macro-cells with fewer open pixels than this per surface cell (0: always)")
+      ->check(CLI::Range(0.0, 1e6))->capture_default_str();
+  app.add_option("--subcell-min-pixels", subcell_min_pixels,
+                 "Whole-cell footprint in macro-cells with fewer open pixels than this per surface cell (0: always "
+                 "sub-cells)")
+      ->check(CLI::Range(0.0, 1e6))->capture_default_str();
   app.add_option("--est-rule", est_rule, "after-hit: a scan line stops at a blank pixel after a hit; first-blank: at "
                                          "the first blank pixel, as the paper words it")
       ->check(CLI::IsMember({"after-hit", "first-blank"}));
@@ -131,6 +140,8 @@ int main(int argc, char** argv) {
     opt.est = est == "on";
     opt.footprint = footprint == "on";
     opt.footprint_subcells = footprint_subcells;
+    opt.footprint_min_pixels_per_cell = footprint_min_pixels;
+    opt.subcell_min_pixels_per_cell = subcell_min_pixels;
     opt.est_after_hit = est_rule == "after-hit";
     opt.hole_fill = hole_fill == "on";
     ve::Renderer renderer(scan, lp, octree, scene, opt, scene_path);
