@@ -85,15 +85,15 @@ struct alignas(64) Scratch {
     int64_t key;  // cell linear index * 65536 + object, -1 empty
     float g[8][3];
   };
-  static constexpr int kGradientCacheBits = 10;
+  static constexpr std::size_t kGradientCacheSize = 16 * 8 * 8;  // a slot per position modulo 16 x 8 x 8
   std::vector<CachedGradients> gradient_cache;
   std::vector<Ray<float>> rays;  // the current tile's pixel rays
   PixelRect ray_rect{0, 0, 0, 0};
   int64_t local_rays = 0, macro_cells = 0;
   // Pixels of the current tile not yet terminated; only this thread touches it.
   int32_t tile_open = 0;
-  // The same pixels as one bit each, row by row (open_words words a row): a macro-cell or octree node whose
-  // projection covers terminated pixels only is skipped before any footprint or local ray is made for it.
+  // The same pixels as one bit each, row by row (open_words words a row): a macro-cell whose projection covers
+  // terminated pixels only is skipped before any footprint or local ray is made for it.
   std::vector<uint64_t> open_bits;
   int open_words = 0;
 };
@@ -257,14 +257,11 @@ struct Engine {
   }
 
   // ---- shading ----
-  // Phong with a head light (section 5). The world normal is W^T g for the index gradient g and the world-to-index
-  // matrix W, and n . d_world = g . (W d_world) = g . d for the ray's index-space direction d (index units per mm
-  // along a unit world direction), so the world direction itself is never needed.
   // The central-difference gradients at the corners of cell c of the surface's field, from the thread's cache.
   const float (*corner_gradients(const SurfaceRuntime& s, const int32_t c[3]))[3] {
     const int64_t cell = c[0] + int64_t(cells[0]) * (c[1] + int64_t(cells[1]) * c[2]);
     const int64_t key = cell * 65536 + s.object_id;
-    // 16 x 8 x 8 neighbouring cells map to distinct entries.
+    // Neighbouring cells within 16 x 8 x 8 map to distinct entries (kGradientCacheSize).
     const std::size_t slot = static_cast<std::size_t>((c[0] & 15) | ((c[1] & 7) << 4) | ((c[2] & 7) << 7));
     Scratch::CachedGradients& e = scratch->gradient_cache[slot];
     if (e.key != key) {
@@ -274,6 +271,9 @@ struct Engine {
     return e.g;
   }
 
+  // Phong with a head light (section 5). The world normal is W^T g for the index gradient g and the world-to-index
+  // matrix W, and n . d_world = g . (W d_world) = g . d for the ray's index-space direction d (index units per mm
+  // along a unit world direction), so the world direction itself is never needed.
   void shade(const SurfaceRuntime& s, const int32_t c[3], float fx, float fy, float fz, const float d[3],
              float rgb[3]) {
     const float (*gc)[3] = corner_gradients(s, c);
@@ -1087,7 +1087,7 @@ void Renderer::Impl::render_tiles(FrameImages& out) {
     Scratch& sc = scratch[static_cast<std::size_t>(ti)];
     eng.scratch = &sc;
     // A new frame may come with another scene's objects: forget the cached gradients.
-    sc.gradient_cache.resize(std::size_t{1} << Scratch::kGradientCacheBits);
+    sc.gradient_cache.resize(Scratch::kGradientCacheSize);
     for (auto& e : sc.gradient_cache) e.key = -1;
     sc.local_rays = sc.macro_cells = 0;
     sc.holes_detected = sc.holes_filled = 0;

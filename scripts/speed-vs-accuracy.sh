@@ -72,11 +72,16 @@ for method in cell conventional; do
     done
   done
 done
-# The footprint (exact): none, from cells, half-cells (the default, above) and quarter-cells, with and without EST.
-for fp in off 1 4; do
+# The footprint (exact): none, from cells, half-cells (the default, above) and quarter-cells, with and without EST;
+# the default picks none, cells or the sub-cells per macro-cell by its open pixels per surface cell, the "fixed" runs
+# use the sub-cells in every macro-cell.
+for fp in off 1 4 2fixed 4fixed; do
   for est in off on; do
     if [[ $fp == off ]]; then
       measure "cell-exact-n4-est$est-nofootprint" cell exact 4 $est off --footprint off
+    elif [[ $fp == *fixed ]]; then
+      measure "cell-exact-n4-est$est-fp$fp" cell exact 4 $est ${fp%fixed} --footprint-subcells ${fp%fixed} \
+        --footprint-min-pixels 0 --subcell-min-pixels 0
     else
       measure "cell-exact-n4-est$est-fp$fp" cell exact 4 $est $fp --footprint-subcells $fp
     fi

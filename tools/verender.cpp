@@ -63,7 +63,7 @@ int main(int argc, char** argv) {
   std::string volume_path, labels_path, octree_path, scene_path, camera_path, size = "512x512", output;
   std::string frames_spec, shard, method = "cell", intersection = "exact", stats_path, depth_pattern, ids_pattern,
                                   rays_pattern, est = "off", hole_fill = "off", footprint = "on", est_rule = "after-hit";
-  int threads = 0, tile = 32, footprint_subcells = 2, png_compression = 1;
+  int threads = 0, tile = ve::RenderOptions{}.tile_size, footprint_subcells = 2, png_compression = 1;
   double footprint_min_pixels = ve::RenderOptions{}.footprint_min_pixels_per_cell,
          subcell_min_pixels = ve::RenderOptions{}.subcell_min_pixels_per_cell;
   bool depth_any = false;
@@ -81,7 +81,7 @@ int main(int argc, char** argv) {
   app.add_option("--intersection", intersection, "exact | neubauer | linear")
       ->check(CLI::IsMember({"exact", "neubauer", "linear"}))->capture_default_str();
   app.add_option("--threads", threads, "Render threads (0: all cores)")->check(CLI::Range(0, 256));
-  app.add_option("--tile", tile, "Tile size in pixels for parallel work")->check(CLI::Range(8, 1024));
+  app.add_option("--tile", tile, "Tile size in pixels for parallel work")->check(CLI::Range(8, 1024))->capture_default_str();
   app.add_option("--stats", stats_path, "Per-frame statistics JSON");
   // At zlib's default level 6, writing a 512x512 PNG took longer than rendering it; level 1 is about 6x faster to
   // write for files about 30 % larger, with the same pixels.
