@@ -150,19 +150,7 @@ struct FieldSampler {
       // the labels, for an object).
       const int64_t base = index(i - 1, j - 1, k - 1);
       if (o) {
-        // Locals, so that the stores into b need not be assumed to change them.
-        const uint32_t label = o->label;
-        const float floor = o->floor, lift = o->kind == FieldKind::Lifted ? o->offset : 0.0f;
-        const T* const s = scan;
-        const L* const l = labels;
-        if (l) {
-          gather_neighbourhood(base, b, [=](int64_t idx) {
-            const float v = static_cast<float>(s[idx]);
-            return static_cast<uint32_t>(l[idx]) == label ? v + lift : std::min(v, floor);
-          });
-        } else {
-          gather_neighbourhood(base, b, [=](int64_t idx) { return std::min(static_cast<float>(s[idx]), floor); });
-        }
+        gather_neighbourhood(base, b, [&](int64_t idx) { return labelled(*o, idx); });
       } else {
         gather_neighbourhood(base, b, [&](int64_t idx) { return organ(idx); });
       }

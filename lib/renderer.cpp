@@ -258,7 +258,7 @@ struct Engine {
 
   // ---- shading ----
   // The central-difference gradients at the corners of cell c of the surface's field, from the thread's cache.
-  const float (*corner_gradients(const SurfaceRuntime& s, const int32_t c[3]))[3] {
+  const float (*cached_corner_gradients(const SurfaceRuntime& s, const int32_t c[3]))[3] {
     const int64_t cell = c[0] + int64_t(cells[0]) * (c[1] + int64_t(cells[1]) * c[2]);
     const int64_t key = cell * 65536 + s.object_id;
     // Neighbouring cells within 16 x 8 x 8 map to distinct entries (kGradientCacheSize).
@@ -276,7 +276,7 @@ struct Engine {
   // along a unit world direction), so the world direction itself is never needed.
   void shade(const SurfaceRuntime& s, const int32_t c[3], float fx, float fy, float fz, const float d[3],
              float rgb[3]) {
-    const float (*gc)[3] = corner_gradients(s, c);
+    const float (*gc)[3] = cached_corner_gradients(s, c);
     const float wx[2] = {1 - fx, fx}, wy[2] = {1 - fy, fy}, wz[2] = {1 - fz, fz};
     float g[3] = {0, 0, 0};
     for (int q = 0; q < 8; ++q) {
@@ -511,10 +511,11 @@ struct Engine {
         for (int x = rect.x0; x < rect.x1; ++x) cast(x, y, -1, 0);
       return;
     }
-    build_grid(rect, sc);
+    grid_bounds(rect, sc);
     // Occlusion culling: everything this macro-cell covers is already opaque (front to back, so nothing here shows).
     const int open_pixels = count_open(sc, sc.gx0, sc.gx0 + sc.gw, sc.gy0, sc.gy0 + sc.gh);
     if (open_pixels == 0) return;
+    build_grid(sc);
     if (R.options.footprint) {
       // Far macro-cells project to a few pixels but hold as many surface cells as near ones: there a local ray per
       // open pixel costs less than projecting every (sub-)cell.
@@ -571,24 +572,27 @@ struct Engine {
     return count;
   }
 
-  // The projection as a small grid of entry-face codes over its bounding rows and columns within the tile.
-  void build_grid(const PixelRect& rect, Scratch& sc) {
+  // The bounding rows and columns of the projection within the tile: the grid of build_grid().
+  static void grid_bounds(const PixelRect& rect, Scratch& sc) {
     int gx0 = rect.x1, gx1 = rect.x0;
-    const int gy0 = sc.rows.front().y, gy1 = sc.rows.back().y + 1;
     for (const RowSpans& row : sc.rows) {
       gx0 = std::min(gx0, row.spans[0].x_begin);
       gx1 = std::max(gx1, row.spans[row.count - 1].x_end);
     }
     sc.gx0 = gx0;
-    sc.gy0 = gy0;
+    sc.gy0 = sc.rows.front().y;
     sc.gw = gx1 - gx0;
-    sc.gh = gy1 - gy0;
+    sc.gh = sc.rows.back().y + 1 - sc.gy0;
+  }
+
+  // The projection as a grid of entry-face codes over grid_bounds().
+  static void build_grid(Scratch& sc) {
     const std::size_t cells_needed = static_cast<std::size_t>(sc.gw) * static_cast<std::size_t>(sc.gh);
     sc.face.assign(cells_needed, 0);
     for (const RowSpans& row : sc.rows)
       for (int k = 0; k < row.count; ++k)
         for (int x = row.spans[k].x_begin; x < row.spans[k].x_end; ++x)
-          sc.face[static_cast<std::size_t>((row.y - gy0) * sc.gw + (x - gx0))] =
+          sc.face[static_cast<std::size_t>((row.y - sc.gy0) * sc.gw + (x - sc.gx0))] =
               static_cast<uint8_t>(row.spans[k].axis * 2 + row.spans[k].side + 1);
   }
 

@@ -63,7 +63,8 @@ int main(int argc, char** argv) {
   std::string volume_path, labels_path, octree_path, scene_path, camera_path, size = "512x512", output;
   std::string frames_spec, shard, method = "cell", intersection = "exact", stats_path, depth_pattern, ids_pattern,
                                   rays_pattern, est = "off", hole_fill = "off", footprint = "on", est_rule = "after-hit";
-  int threads = 0, tile = ve::RenderOptions{}.tile_size, footprint_subcells = 2, png_compression = 1;
+  int threads = 0, tile = ve::RenderOptions{}.tile_size, footprint_subcells = ve::RenderOptions{}.footprint_subcells,
+      png_compression = 1;
   double footprint_min_pixels = ve::RenderOptions{}.footprint_min_pixels_per_cell,
          subcell_min_pixels = ve::RenderOptions{}.subcell_min_pixels_per_cell;
   bool depth_any = false;
