@@ -28,7 +28,7 @@ struct Cubic {
 // along z. About 35 multiply-adds, half of expanding the eight trilinear coefficients, and every step is a lerp, so
 // the rounding stays that of the corner values.
 template <class Real>
-Cubic<Real> cell_cubic(const float c[8], Real iso, const CellRay<Real>& ray, Real t0) {
+[[gnu::always_inline]] inline Cubic<Real> cell_cubic(const float c[8], Real iso, const CellRay<Real>& ray, Real t0) {
   const Real x0 = ray.a[0] + t0 * ray.d[0], y0 = ray.a[1] + t0 * ray.d[1], z0 = ray.a[2] + t0 * ray.d[2];
   const Real dx = ray.d[0], dy = ray.d[1], dz = ray.d[2];
   // Along x: l(s) = l0 + l1 s for the edges (y, z) = (0,0), (1,0), (0,1), (1,1).

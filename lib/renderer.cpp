@@ -92,10 +92,17 @@ struct alignas(64) Scratch {
   int64_t local_rays = 0, macro_cells = 0;
   // Pixels of the current tile not yet terminated; only this thread touches it.
   int32_t tile_open = 0;
-  // The same pixels as one bit each, row by row (open_words words a row): a macro-cell whose projection covers
-  // terminated pixels only is skipped before any footprint or local ray is made for it.
+  // The tile's pixels not yet terminated (plane 0), and per surface s those where s is not yet composited (plane
+  // 1 + s), one bit each, row by row (open_words words a row, open_plane words a plane). A pixel needs surface s
+  // where both bits are set: a macro-cell whose projection needs none of its surfaces anywhere is skipped before
+  // any footprint or local ray is made for it, and a surface no pixel there needs is dropped from it (a
+  // semi-transparent wall already composited in front, say).
   std::vector<uint64_t> open_bits;
   int open_words = 0;
+  std::size_t open_plane = 0;
+  int open_surfaces = 0;
+  uint32_t open_mask = 0;   // the surfaces some pixel of the tile may still need
+  bool open_dirty = false;  // a surface was composited since open_mask was last made
 };
 
 struct FrameContext {
@@ -277,13 +284,12 @@ struct Engine {
   void shade(const SurfaceRuntime& s, const int32_t c[3], float fx, float fy, float fz, const float d[3],
              float rgb[3]) {
     const float (*gc)[3] = cached_corner_gradients(s, c);
-    const float wx[2] = {1 - fx, fx}, wy[2] = {1 - fy, fy}, wz[2] = {1 - fz, fz};
-    float g[3] = {0, 0, 0};
-    for (int q = 0; q < 8; ++q) {
-      const float w = wx[q & 1] * wy[(q >> 1) & 1] * wz[q >> 2];
-      g[0] += w * gc[q][0];
-      g[1] += w * gc[q][1];
-      g[2] += w * gc[q][2];
+    float g[3];
+    for (int k = 0; k < 3; ++k) {  // trilinear, as seven lerps: x along the four edges, then y, then z
+      const float x00 = gc[0][k] + fx * (gc[1][k] - gc[0][k]), x10 = gc[2][k] + fx * (gc[3][k] - gc[2][k]);
+      const float x01 = gc[4][k] + fx * (gc[5][k] - gc[4][k]), x11 = gc[6][k] + fx * (gc[7][k] - gc[6][k]);
+      const float y0 = x00 + fy * (x10 - x00), y1 = x01 + fy * (x11 - x01);
+      g[k] = y0 + fz * (y1 - y0);
     }
     const float* m = F.w2i_f;
     float nw[3];
@@ -434,7 +440,7 @@ struct Engine {
     if (R.options.est && sc.gradients.size() < 3 * cells_per_macro * Scene::kMaxSurfaces)
       sc.gradients.resize(3 * cells_per_macro * Scene::kMaxSurfaces);
     int nact = 0;
-    uint8_t lo[3] = {255, 255, 255}, hi[3] = {0, 0, 0};
+    const CellEntry* ents[Scene::kMaxSurfaces];
     for (int si = 0; si < static_cast<int>(R.surfaces.size()); ++si) {
       if (!(mask & (1u << si))) continue;
       SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(si)];
@@ -454,30 +460,64 @@ struct Engine {
       act[nact].halves = halves;
       act[nact].gradients = gradients;
       act[nact].index = si;
-      for (int a = 0; a < 3; ++a) {
-        lo[a] = std::min(lo[a], e->lo[a]);
-        hi[a] = std::max(hi[a], e->hi[a]);
-      }
+      ents[nact] = e;
       ++nact;
     }
     if (nact == 0) return;
-    uint64_t* combined = sc.bits.data() + words * static_cast<std::size_t>(nact);
-    for (std::size_t w = 0; w < words; ++w) {
-      uint64_t u = 0;
-      for (int i = 0; i < nact; ++i) u |= act[i].bits[w];
-      combined[w] = u;
-    }
+    // The union of the active surfaces' cells, and the box trimmed to it, projected.
+    uint64_t* combined = sc.bits.data() + words * static_cast<std::size_t>(Scene::kMaxSurfaces);
     IBox box;
-    double blo[3], bhi[3];
-    for (int a = 0; a < 3; ++a) {
-      box.lo[a] = m[a] * n + lo[a];
-      box.hi[a] = m[a] * n + hi[a];
-      blo[a] = box.lo[a];
-      bhi[a] = box.hi[a];
-    }
+    RasterResult rr = RasterResult::Empty;
+    auto trim_and_project = [&] {
+      uint8_t lo[3] = {255, 255, 255}, hi[3] = {0, 0, 0};
+      for (int i = 0; i < nact; ++i)
+        for (int a = 0; a < 3; ++a) {
+          lo[a] = std::min(lo[a], ents[i]->lo[a]);
+          hi[a] = std::max(hi[a], ents[i]->hi[a]);
+        }
+      for (std::size_t w = 0; w < words; ++w) {
+        uint64_t u = 0;
+        for (int i = 0; i < nact; ++i) u |= act[i].bits[w];
+        combined[w] = u;
+      }
+      double blo[3], bhi[3];
+      for (int a = 0; a < 3; ++a) {
+        box.lo[a] = m[a] * n + lo[a];
+        box.hi[a] = m[a] * n + hi[a];
+        blo[a] = box.lo[a];
+        bhi[a] = box.hi[a];
+      }
+      rr = rasterize_box(F.proj, F.eye_index, blo, bhi, rect, 1e-3, sc.rows);
+      if (rr == RasterResult::Spans) grid_bounds(rect, sc);
+    };
     ++sc.macro_cells;
-    const RasterResult rr = rasterize_box(F.proj, F.eye_index, blo, bhi, rect, 1e-3, sc.rows);
+    trim_and_project();
     if (rr == RasterResult::Empty) return;
+    // Occlusion culling (front to back, so nothing here shows where a pixel is finished): the pixels under the
+    // projection (the whole tile when the eye is inside or near the box) that still need surface(s) `which`.
+    auto open_under = [&](uint32_t which) {
+      return rr == RasterResult::Fallback ? count_open(sc, rect.x0, rect.x1, rect.y0, rect.y1, which)
+                                          : count_open(sc, sc.gx0, sc.gx0 + sc.gw, sc.gy0, sc.gy0 + sc.gh, which);
+    };
+    if (nact > 1) {  // surfaces composited already at every pixel here leave, and with them their cells
+      int kept = 0;
+      for (int i = 0; i < nact; ++i) {
+        if (open_under(1u << act[i].index) == 0) {
+          mask &= ~(1u << act[i].index);
+          continue;
+        }
+        act[kept] = act[i];
+        ents[kept++] = ents[i];
+      }
+      if (kept == 0) return;
+      if (kept < nact) {
+        nact = kept;
+        trim_and_project();
+        if (rr == RasterResult::Empty) return;
+      }
+    }
+    const int open_pixels = open_under(mask);
+    if (open_pixels == 0) return;
     auto cast = [&](int x, int y, int face_axis, int face_side) -> Visit {
       const int px = y * F.width + x;
       PixelState& p = R.pixels[static_cast<std::size_t>(px)];
@@ -498,23 +538,23 @@ struct Engine {
       }
       ++sc.local_rays;
       ++out.rays[static_cast<std::size_t>(px)];
+      const uint16_t done_before = p.done;
       const bool hit = local_ray(px, ray, box, start, m, act, nact, combined);
       if (p.terminated) {
         --open;
-        close_pixel(sc, x, y);
+        close_pixel(sc, x, y, 0);
+      } else if (p.done != done_before) {
+        for (uint32_t d = static_cast<uint32_t>(p.done & ~done_before); d; d &= d - 1)
+          close_pixel(sc, x, y, 1 + std::countr_zero(d));
+        sc.open_dirty = true;
       }
       return hit ? Visit::Hit : Visit::Blank;
     };
     if (rr == RasterResult::Fallback) {
-      if (count_open(sc, rect.x0, rect.x1, rect.y0, rect.y1) == 0) return;
       for (int y = rect.y0; y < rect.y1; ++y)
         for (int x = rect.x0; x < rect.x1; ++x) cast(x, y, -1, 0);
       return;
     }
-    grid_bounds(rect, sc);
-    // Occlusion culling: everything this macro-cell covers is already opaque (front to back, so nothing here shows).
-    const int open_pixels = count_open(sc, sc.gx0, sc.gx0 + sc.gw, sc.gy0, sc.gy0 + sc.gh);
-    if (open_pixels == 0) return;
     build_grid(sc);
     if (R.options.footprint) {
       // Far macro-cells project to a few pixels but hold as many surface cells as near ones: there a local ray per
@@ -537,39 +577,61 @@ struct Engine {
     scan_grid(est, order, sc, cast);
   }
 
-  // ---- the tile's open (not yet terminated) pixels ----
-  static void reset_open(const PixelRect& rect, Scratch& sc) {
+  // ---- the tile's open pixels, per surface ----
+  static void reset_open(const PixelRect& rect, int surfaces, Scratch& sc) {
     const int w = rect.x1 - rect.x0, h = rect.y1 - rect.y0;
     sc.open_words = (w + 63) / 64;
-    sc.open_bits.assign(static_cast<std::size_t>(sc.open_words) * static_cast<std::size_t>(h), ~uint64_t{0});
+    sc.open_surfaces = surfaces;
+    sc.open_plane = static_cast<std::size_t>(sc.open_words) * static_cast<std::size_t>(h);
+    sc.open_bits.assign(sc.open_plane * static_cast<std::size_t>(surfaces + 1), ~uint64_t{0});
     if (w % 64)
-      for (int y = 0; y < h; ++y)
-        sc.open_bits[static_cast<std::size_t>(y * sc.open_words + sc.open_words - 1)] = (uint64_t{1} << (w % 64)) - 1;
+      for (std::size_t plane = 0; plane < sc.open_bits.size(); plane += sc.open_plane)
+        for (int y = 0; y < h; ++y)
+          sc.open_bits[plane + static_cast<std::size_t>(y * sc.open_words + sc.open_words - 1)] = (uint64_t{1} << (w % 64)) - 1;
+    sc.open_mask = (1u << surfaces) - 1;
+    sc.open_dirty = false;
   }
-  static void close_pixel(Scratch& sc, int x, int y) {
+  // Clears pixel (x, y) in plane `plane` (0: terminated; 1 + s: surface s composited).
+  static void close_pixel(Scratch& sc, int x, int y, int plane) {
     const int lx = x - sc.ray_rect.x0, ly = y - sc.ray_rect.y0;
-    sc.open_bits[static_cast<std::size_t>(ly * sc.open_words + lx / 64)] &= ~(uint64_t{1} << (lx % 64));
+    sc.open_bits[sc.open_plane * static_cast<std::size_t>(plane) + static_cast<std::size_t>(ly * sc.open_words + lx / 64)] &=
+        ~(uint64_t{1} << (lx % 64));
   }
-  // How many pixels of [x0, x1) x [y0, y1) (screen pixels, clipped to the tile) are still open.
-  static int count_open(const Scratch& sc, int x0, int x1, int y0, int y1) {
+  // The pixels of open word `at` (row-major, plane 0) that still need one of `surfaces`.
+  static uint64_t open_word(const Scratch& sc, std::size_t at, uint32_t surfaces) {
+    uint64_t need = 0;
+    for (uint32_t s = surfaces; s; s &= s - 1)
+      need |= sc.open_bits[sc.open_plane * static_cast<std::size_t>(1 + std::countr_zero(s)) + at];
+    return sc.open_bits[at] & need;
+  }
+  // How many pixels of [x0, x1) x [y0, y1) (screen pixels, clipped to the tile) still need one of `surfaces`.
+  static int count_open(const Scratch& sc, int x0, int x1, int y0, int y1, uint32_t surfaces) {
     const PixelRect& t = sc.ray_rect;
     x0 = std::max(x0, t.x0) - t.x0;
     x1 = std::min(x1, t.x1) - t.x0;
     y0 = std::max(y0, t.y0) - t.y0;
     y1 = std::min(y1, t.y1) - t.y0;
-    if (x0 >= x1 || y0 >= y1) return 0;
+    if (x0 >= x1 || y0 >= y1 || !surfaces) return 0;
     const int w0 = x0 / 64, w1 = (x1 - 1) / 64;
     int count = 0;
-    for (int y = y0; y < y1; ++y) {
-      const uint64_t* row = &sc.open_bits[static_cast<std::size_t>(y * sc.open_words)];
+    for (int y = y0; y < y1; ++y)
       for (int w = w0; w <= w1; ++w) {
-        uint64_t bits = row[w];
+        uint64_t bits = open_word(sc, static_cast<std::size_t>(y * sc.open_words + w), surfaces);
         if (w == w0) bits &= ~uint64_t{0} << (x0 % 64);
         if (w == w1 && x1 % 64) bits &= (uint64_t{1} << (x1 % 64)) - 1;
         count += std::popcount(bits);
       }
-    }
     return count;
+  }
+  // Drops from open_mask the surfaces that no pixel of the tile needs any more.
+  static void update_open_mask(Scratch& sc) {
+    sc.open_dirty = false;
+    for (uint32_t s = sc.open_mask; s; s &= s - 1) {
+      const uint32_t one = s & (~s + 1);
+      bool needed = false;
+      for (std::size_t at = 0; at < sc.open_plane && !needed; ++at) needed = open_word(sc, at, one) != 0;
+      if (!needed) sc.open_mask &= ~one;
+    }
   }
 
   // The bounding rows and columns of the projection within the tile: the grid of build_grid().
@@ -925,7 +987,11 @@ struct Engine {
 
   void traverse(int level, const Int3& c, uint32_t mask, const int32_t* parent_cursor, const Plane* planes,
                 const PixelRect& rect, Scratch& sc, int32_t& open) {
-    if (open <= 0) return;
+    // Surfaces that every pixel of the tile has finished with (a semi-transparent wall composited everywhere, say)
+    // leave the traversal: their macro-cells are not even projected.
+    if (sc.open_dirty) update_open_mask(sc);
+    mask &= sc.open_mask;
+    if (open <= 0 || !mask) return;
     const CellBox cb = R.octree.node_cells(level, c);
     if (cb.empty()) return;
     // Frustum culling: the box entirely behind one of the tile's planes.
@@ -1006,7 +1072,7 @@ struct Engine {
 
   void cell_tile(const PixelRect& rect, Scratch& sc, int32_t& open) {
     tile_rays(rect, sc);
-    reset_open(rect, sc);
+    reset_open(rect, static_cast<int>(R.surfaces.size()), sc);
     Plane planes[5];
     tile_planes(rect, planes);
     uint32_t mask = 0;

@@ -177,6 +177,20 @@ class TubeScene : public ::testing::Test {
     v_ = sample_phantom(p_, g_, ScalarType::Int16);
     t_ = Octree::build(v_, nullptr, {}, 4);
   }
+  // Inside the tube's grid or around it, looking at its middle.
+  static CameraFrame random_camera(std::mt19937& rng, bool inside) {
+    std::uniform_real_distribution<double> u(0, 1);
+    CameraFrame c;
+    if (inside) {
+      c.eye = {u(rng) * 47, u(rng) * 47, u(rng) * 47};
+    } else {
+      c.eye = {-30 + 100 * u(rng), -30 + 100 * u(rng), -30 + 100 * u(rng)};
+    }
+    c.look_at = {10 + 27 * u(rng), 10 + 27 * u(rng), 10 + 27 * u(rng)};
+    c.up = {u(rng) - 0.5, u(rng) - 0.5, 1};
+    c.fov_deg = 30 + 60 * u(rng);
+    return c;
+  }
   Grid g_;
   AnalyticPhantom p_;
   Volume v_;
@@ -218,16 +232,22 @@ TEST_F(TubeScene, RandomCamerasInsideAndOutside) {
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> u(0, 1);
   for (int i = 0; i < 12; ++i) {
-    CameraFrame c;
-    if (i % 2) {
-      c.eye = {u(rng) * 47, u(rng) * 47, u(rng) * 47};
-    } else {
-      c.eye = {-30 + 100 * u(rng), -30 + 100 * u(rng), -30 + 100 * u(rng)};
-    }
-    c.look_at = {10 + 27 * u(rng), 10 + 27 * u(rng), 10 + 27 * u(rng)};
-    c.up = {u(rng) - 0.5, u(rng) - 0.5, 1};
-    c.fov_deg = 30 + 60 * u(rng);
+    const CameraFrame c = random_camera(rng, i % 2 == 1);
     expect_cell_equals_conventional(v_, nullptr, t_, one_surface(-900 + 800 * u(rng)), c, 64, "random camera");
+  }
+}
+
+// Semi-transparent surfaces in front of an opaque one: once a transparent surface is composited at every pixel of a
+// tile or of a macro-cell's projection, its cells leave the traversal; what shows behind must not change.
+TEST_F(TubeScene, SemiTransparentSurfacesInFrontOfAnOpaqueOne) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(0, 1);
+  for (int i = 0; i < 8; ++i) {
+    const CameraFrame c = random_camera(rng, i % 2 == 1);
+    Scene s = one_surface(-800 + 200 * u(rng), 0, 0.3f);
+    for (const Scene& more : {one_surface(-500 + 100 * u(rng), 0, 0.5f), one_surface(-200 + 150 * u(rng))})
+      s.surfaces.push_back(more.surfaces[0]);
+    expect_cell_equals_conventional(v_, nullptr, t_, s, c, 64, "three surfaces, two semi-transparent");
   }
 }
 
