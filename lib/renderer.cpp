@@ -89,7 +89,7 @@ struct alignas(64) Scratch {
   std::vector<CachedGradients> gradient_cache;
   std::vector<Ray<float>> rays;  // the current tile's pixel rays
   PixelRect ray_rect{0, 0, 0, 0};
-  int64_t local_rays = 0, macro_cells = 0;
+  int64_t local_rays = 0, macro_cells = 0, pixels_hit = 0;
   // Pixels of the current tile not yet terminated; only this thread touches it.
   int32_t tile_open = 0;
   // The tile's pixels not yet terminated (plane 0), and per surface s those where s is not yet composited (plane
@@ -138,7 +138,38 @@ struct Renderer::Impl {
   FrameStats render(const CameraFrame& camera, FrameImages& out);
   template <class T, class L>
   void render_tiles(FrameImages& out);
+  // A tile's buffers are cleared and its colours composed by the thread that renders it, not in a serial pass.
+  void clear_tile(const PixelRect& rect, FrameImages& out);
+  int64_t finish_tile(const PixelRect& rect, FrameImages& out);
 };
+
+void Renderer::Impl::clear_tile(const PixelRect& rect, FrameImages& out) {
+  const int w = rect.x1 - rect.x0;
+  for (int y = rect.y0; y < rect.y1; ++y) {
+    const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(frame.width) + static_cast<std::size_t>(rect.x0);
+    std::memset(static_cast<void*>(&pixels[i]), 0, static_cast<std::size_t>(w) * sizeof(PixelState));
+    std::fill_n(&out.depth[i], w, std::numeric_limits<float>::infinity());
+    std::fill_n(&out.ids[i], w, FrameImages::kNoObject);
+    std::fill_n(&out.rays[i], w, uint16_t{0});
+  }
+}
+
+// Composes the tile's colours over the background; returns its pixels with a hit.
+int64_t Renderer::Impl::finish_tile(const PixelRect& rect, FrameImages& out) {
+  const auto& bg = scene.background;
+  int64_t hit = 0;
+  for (int y = rect.y0; y < rect.y1; ++y)
+    for (int x = rect.x0; x < rect.x1; ++x) {
+      const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(frame.width) + static_cast<std::size_t>(x);
+      const PixelState& p = pixels[i];
+      for (int c = 0; c < 3; ++c) {
+        const float v = p.rgb[c] + (1 - p.alpha) * bg[static_cast<std::size_t>(c)];
+        out.rgb[3 * i + static_cast<std::size_t>(c)] = static_cast<uint8_t>(std::clamp(v, 0.f, 1.f) * 255.f + 0.5f);
+      }
+      if (out.ids[i] != FrameImages::kNoObject) ++hit;
+    }
+  return hit;
+}
 
 void Renderer::Impl::setup_scene(const Scene& sc, const std::string& path) {
   scene = sc;
@@ -1152,6 +1183,10 @@ void Renderer::Impl::render_tiles(FrameImages& out) {
   int threads = options.threads > 0 ? options.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   threads = std::min(threads, ntiles);
   if (static_cast<int>(scratch.size()) < threads) scratch.resize(static_cast<std::size_t>(threads));
+  for (Scratch& sc : scratch) {  // all of them: render() sums every thread's counters
+    sc.local_rays = sc.macro_cells = sc.pixels_hit = 0;
+    sc.holes_detected = sc.holes_filled = 0;
+  }
   auto work = [&](int ti) {
     Engine<T, L> eng(*this, out);
     Scratch& sc = scratch[static_cast<std::size_t>(ti)];
@@ -1159,8 +1194,6 @@ void Renderer::Impl::render_tiles(FrameImages& out) {
     // A new frame may come with another scene's objects: forget the cached gradients.
     sc.gradient_cache.resize(Scratch::kGradientCacheSize);
     for (auto& e : sc.gradient_cache) e.key = -1;
-    sc.local_rays = sc.macro_cells = 0;
-    sc.holes_detected = sc.holes_filled = 0;
     while (true) {
       const int t = next.fetch_add(1);
       if (t >= ntiles) break;
@@ -1168,11 +1201,13 @@ void Renderer::Impl::render_tiles(FrameImages& out) {
                            std::min(frame.height, (t / tx + 1) * ts)};
       auto& open = sc.tile_open;
       open = (rect.x1 - rect.x0) * (rect.y1 - rect.y0);
+      clear_tile(rect, out);
       switch (options.method) {
         case Method::Cell: eng.cell_tile(rect, sc, open); break;
         case Method::Conventional: eng.template conventional_tile<float>(rect, sc); break;
         case Method::Reference: eng.template conventional_tile<double>(rect, sc); break;
       }
+      sc.pixels_hit += finish_tile(rect, out);
     }
   };
   if (threads <= 1) {
@@ -1200,10 +1235,6 @@ FrameStats Renderer::Impl::render(const CameraFrame& camera, FrameImages& out) {
   };
   const double cpu0 = cpu_now();
   const auto t0 = std::chrono::steady_clock::now();
-  std::memset(static_cast<void*>(pixels.data()), 0, np * sizeof(PixelState));
-  std::fill(out.depth.begin(), out.depth.end(), std::numeric_limits<float>::infinity());
-  std::fill(out.ids.begin(), out.ids.end(), FrameImages::kNoObject);
-  std::fill(out.rays.begin(), out.rays.end(), uint16_t{0});
 
   FrameContext& f = frame;
   f.cam = make_pixel_camera(camera, w, h);
@@ -1249,15 +1280,6 @@ FrameStats Renderer::Impl::render(const CameraFrame& camera, FrameImages& out) {
   }
 
   FrameStats st;
-  const auto& bg = scene.background;
-  for (std::size_t i = 0; i < np; ++i) {
-    const PixelState& p = pixels[i];
-    for (int c = 0; c < 3; ++c) {
-      const float v = p.rgb[c] + (1 - p.alpha) * bg[static_cast<std::size_t>(c)];
-      out.rgb[3 * i + static_cast<std::size_t>(c)] = static_cast<uint8_t>(std::clamp(v, 0.f, 1.f) * 255.f + 0.5f);
-    }
-    if (out.ids[i] != FrameImages::kNoObject) ++st.pixels_hit;
-  }
   st.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   st.cpu_ms = cpu_now() - cpu0;
   for (const auto& sc : scratch) {
@@ -1265,6 +1287,7 @@ FrameStats Renderer::Impl::render(const CameraFrame& camera, FrameImages& out) {
     st.macro_cells_rasterized += sc.macro_cells;
     st.holes_detected += sc.holes_detected;
     st.holes_filled += sc.holes_filled;
+    st.pixels_hit += sc.pixels_hit;
   }
   st.local_rays_per_pixel = static_cast<double>(st.local_rays) / static_cast<double>(np);
   return st;
