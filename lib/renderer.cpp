@@ -111,6 +111,10 @@ struct FrameContext {
   double eye_index[3];
   double w2i[9];  // world direction -> index direction
   float w2i_f[9];
+  // The camera's f, r and u in index space, and the screen offsets a = ax (x + 0.5) + a0, b = by (y + 0.5) + b0 of
+  // pixel (x, y): its direction is (f + a r + b u) / sqrt(1 + a^2 + b^2), as r, u and f are orthonormal.
+  double f_index[3], r_index[3], u_index[3];
+  double ax = 0, a0 = 0, by = 0, b0 = 0;
   int width = 0, height = 0;
 };
 
@@ -359,9 +363,10 @@ struct Engine {
   // The pixel's ray in index space; the same expression for every caster, so they trace identical rays.
   template <class Real>
   Ray<Real> pixel_ray(int x, int y) const {
-    const Vec3 dw = F.cam.direction(x, y);
+    const double a = F.ax * (x + 0.5) + F.a0, b = F.by * (y + 0.5) + F.b0;
+    const double inv_length = 1.0 / std::sqrt(1.0 + a * a + b * b);
     double d[3];
-    for (int r = 0; r < 3; ++r) d[r] = F.w2i[3 * r] * dw[0] + F.w2i[3 * r + 1] * dw[1] + F.w2i[3 * r + 2] * dw[2];
+    for (int r = 0; r < 3; ++r) d[r] = (F.f_index[r] + a * F.r_index[r] + b * F.u_index[r]) * inv_length;
     return make_ray<Real>(F.eye_index, d);
   }
 
@@ -1248,6 +1253,18 @@ FrameStats Renderer::Impl::render(const CameraFrame& camera, FrameImages& out) {
     f.w2i[i] = w2i[static_cast<std::size_t>(i)];
     f.w2i_f[i] = static_cast<float>(f.w2i[i]);
   }
+  for (int r = 0; r < 3; ++r) {
+    f.f_index[r] = f.u_index[r] = f.r_index[r] = 0;
+    for (int c = 0; c < 3; ++c) {
+      f.f_index[r] += f.w2i[3 * r + c] * f.cam.f[static_cast<std::size_t>(c)];
+      f.r_index[r] += f.w2i[3 * r + c] * f.cam.r[static_cast<std::size_t>(c)];
+      f.u_index[r] += f.w2i[3 * r + c] * f.cam.u[static_cast<std::size_t>(c)];
+    }
+  }
+  f.ax = 2.0 * f.cam.tan_half * f.cam.aspect / w;
+  f.a0 = -f.cam.tan_half * f.cam.aspect;
+  f.by = -2.0 * f.cam.tan_half / h;
+  f.b0 = f.cam.tan_half;
   // index -> camera: rows r, u, f applied to (origin + A p - eye).
   const Mat3 a = g.index_to_world_linear();
   const Vec3* axes[3] = {&f.cam.r, &f.cam.u, &f.cam.f};
