@@ -938,41 +938,42 @@ struct Engine {
         if (cx >= r.x0 && cx <= r.x1 && cy >= r.y0 && cy <= r.y1) return true;
       return false;
     };
-    enum : uint8_t { kUnseen = 0, kHit = 1, kBlank = 2, kSkipped = 3, kDone = 4 };
+    enum : uint8_t { kUnseen = 0, kHit = 1, kSkipped = 3, kDone = 4 };
     // A line stops at a blank pixel outside the critical region once it has had a hit: blanks before the first
     // hit are where the line enters the projection beside the sheet, not past it.
-    bool line_hit = false, any_hit = false;
-    auto visit = [&](int x, int y) -> bool {  // false: terminate the scan line here
-      const std::size_t gi = static_cast<std::size_t>((y - gy0) * gw + (x - gx0));
-      const uint8_t f = sc.face[gi];
-      if (!f) return true;
-      const Visit v = cast(x, y, (f - 1) / 2, (f - 1) % 2);
-      sc.status[gi] = v == Visit::Hit ? kHit : v == Visit::Blank ? kBlank : kDone;
-      if (v == Visit::Hit) line_hit = any_hit = true;
-      return !(v == Visit::Blank && (line_hit || !R.options.est_after_hit) && !critical(x, y));
-    };
-    auto skip_rest = [&](int x, int y) {
-      const int gi = (y - gy0) * gw + (x - gx0);
-      if (sc.face[static_cast<std::size_t>(gi)]) {
-        sc.status[static_cast<std::size_t>(gi)] = kSkipped;
-        sc.skipped.push_back(gi);
-      }
-    };
+    bool any_hit = false;
     const bool rows = order == ScanOrder::LeftToRight || order == ScanOrder::RightToLeft;
     const bool forward = order == ScanOrder::LeftToRight || order == ScanOrder::TopToBottom;
     const int lines = rows ? gh : gw, len = rows ? gw : gh;
+    // Along a line: grid index, x and y step together; the skipped rest of a line is only recorded for recovery.
+    const int along = (rows ? 1 : gw) * (forward ? 1 : -1);
+    const int dx = rows ? (forward ? 1 : -1) : 0, dy = rows ? 0 : (forward ? 1 : -1);
+    const bool record = R.options.hole_fill;
     for (int l = 0; l < lines; ++l) {
-      bool stopped = false;
-      line_hit = false;
-      for (int k = 0; k < len; ++k) {
-        const int q = forward ? k : len - 1 - k;
-        const int x = gx0 + (rows ? q : l), y = gy0 + (rows ? l : q);
-        if (stopped) {
-          skip_rest(x, y);
-        } else if (!visit(x, y)) {
-          stopped = true;
+      const int first = forward ? 0 : len - 1;
+      int x = gx0 + (rows ? first : l), y = gy0 + (rows ? l : first);
+      int gi = (y - gy0) * gw + (x - gx0);
+      bool line_hit = false;
+      int k = 0;
+      for (; k < len; ++k, gi += along, x += dx, y += dy) {
+        const uint8_t f = sc.face[static_cast<std::size_t>(gi)];
+        if (!f) continue;
+        const Visit v = cast(x, y, (f - 1) / 2, (f - 1) % 2);
+        if (v == Visit::Hit) {  // recovery reads hits and skipped pixels only
+          sc.status[static_cast<std::size_t>(gi)] = kHit;
+          line_hit = any_hit = true;
+        } else if (v == Visit::Blank && (line_hit || !R.options.est_after_hit) && !critical(x, y)) {
+          ++k;
+          gi += along;
+          break;
         }
       }
+      if (record)
+        for (; k < len; ++k, gi += along)
+          if (sc.face[static_cast<std::size_t>(gi)]) {
+            sc.status[static_cast<std::size_t>(gi)] = kSkipped;
+            sc.skipped.push_back(gi);
+          }
     }
     if (!R.options.hole_fill || sc.skipped.empty()) return;
     // Hole recovery: a pixel EST skipped next to one that hit this macro-cell may hide a hit of its own. Casting
