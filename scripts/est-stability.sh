@@ -124,6 +124,43 @@ with open(out + "/chart.dat", "w") as f:
                 f.write("%d %.4f %.6f\n" % (n, sum(a["rays"]) / len(a["rays"]), 100.0 * a["wrong"] / a["pixels"]))
         f.write("\n\n")
 PY
+# Where recovery leaves pixels wrong: every such frame with its worst pixel, and the worst frames marked.
+python3 - "$out" "$sizes" <<'PY' > "$out/wrong-pixels.tsv"
+import json, os, sys
+out, sizes = sys.argv[1], sys.argv[2].split()
+groups = json.load(open(out + "/groups.json"))
+for n in sizes:
+    for g in range(len(groups)):
+        for cfg in ("on-fill", "quarter-on-fill"):
+            path = "%s/n%s/%d/%s/compare.json" % (out, n, g, cfg)
+            if not os.path.exists(path):
+                continue
+            for f in json.load(open(path))["frames"]:
+                if f.get("fail_pixels", 0) > 0:
+                    x, y = f["max_error_pixel"]
+                    err = f["max_error"]
+                    print("\t".join(str(v) for v in (n, cfg, g, groups[g]["camera"], "%.0f" % groups[g]["threshold"],
+                          f["frame"][2:6], f["fail_pixels"], f.get("nonfinite_mismatch_pixels", 0), x, y,
+                          "%.3f" % err if err is not None else "hit only with EST off or on")))
+PY
+{
+  echo "| N | recovery over | camera group | threshold | frame | wrong pixels | of them hit only with EST off or on | worst pixel (x, y) | worst depth difference (mm) | marked |"
+  echo "|---|---|---|---|---|---|---|---|---|---|"
+  k=0
+  sort -t$'\t' -k7,7nr "$out/wrong-pixels.tsv" | while IFS=$'\t' read -r n cfg g cam thr frame fail nonfinite x y err; do
+    mark=""
+    if ((k < 4)) && command -v oiiotool >/dev/null; then
+      # The EST-off frame with the worst pixel boxed: the place recovery missed, in its surroundings.
+      mark="wrong-n$n-$cfg-$g-$frame.png"
+      oiiotool "$out/n$n/$g/off/f_$frame.png" --box:color=1,0,0 $((x - 6)),$((y - 6)),$((x + 6)),$((y + 6)) \
+        -o "$out/$mark" 2>/dev/null || mark=""
+    fi
+    k=$((k + 1))
+    over="half-cells, chosen per macro-cell"
+    [[ $cfg == quarter-on-fill ]] && over="quarter-cells"
+    echo "| $n | $over | ${cam%.json} $g | $thr | $frame | $fail | $nonfinite | ($x, $y) | $err | $mark |"
+  done
+} > "$out/wrong-pixels.md"
 if command -v gnuplot >/dev/null; then
   gnuplot <<EOF2
 set terminal pngcairo size 1100,450 font ",10"
@@ -144,3 +181,4 @@ unset multiplot
 EOF2
 fi
 cat "$out/est-stability.md"
+echo; echo "Pixels recovery left wrong ($out/wrong-pixels.md):"; cat "$out/wrong-pixels.md"
