@@ -141,10 +141,10 @@ for n in sizes:
                     err = f["max_error"]
                     print("\t".join(str(v) for v in (n, cfg, g, groups[g]["camera"], "%.0f" % groups[g]["threshold"],
                           f["frame"][2:6], f["fail_pixels"], f.get("nonfinite_mismatch_pixels", 0), x, y,
-                          "%.3f" % err if err is not None else "hit only with EST off or on")))
+                          "%.3f" % err if err is not None else "no hit under EST")))
 PY
 {
-  echo "| N | recovery over | camera group | threshold | frame | wrong pixels | of them hit only with EST off or on | worst pixel (x, y) | worst depth difference (mm) | marked |"
+  echo "| N | recovery over | camera group | threshold | frame | wrong pixels | of them with no hit under EST | worst pixel (x, y) | worst depth difference (mm) | marked |"
   echo "|---|---|---|---|---|---|---|---|---|---|"
   k=0
   sort -t$'\t' -k7,7nr "$out/wrong-pixels.tsv" | while IFS=$'\t' read -r n cfg g cam thr frame fail nonfinite x y err; do
