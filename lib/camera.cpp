@@ -92,8 +92,7 @@ PixelCamera make_pixel_camera(const CameraFrame& c, int width, int height) {
 }
 
 Vec3 PixelCamera::direction(double x, double y) const {
-  const double a = (2.0 * (x + 0.5) / width - 1.0) * tan_half * aspect;
-  const double b = (1.0 - 2.0 * (y + 0.5) / height) * tan_half;
+  const double a = offset_r(x), b = offset_u(y);
   return normalized({f[0] + a * r[0] + b * u[0], f[1] + a * r[1] + b * u[1], f[2] + a * r[2] + b * u[2]});
 }
 

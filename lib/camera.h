@@ -30,6 +30,9 @@ struct PixelCamera {
   int width = 0, height = 0;
 
   Vec3 direction(double x, double y) const;  // unit world direction through pixel centre (x, y)
+  // The pixel centre's offsets along r and u at unit distance along f: direction = normalize(f + a r + b u).
+  double offset_r(double x) const { return (2.0 * (x + 0.5) / width - 1.0) * tan_half * aspect; }
+  double offset_u(double y) const { return (1.0 - 2.0 * (y + 0.5) / height) * tan_half; }
   // Camera-space coordinates (along r, u, f) of a world point, and its continuous screen position:
   // pixel (x, y) covers [x, x+1) x [y, y+1); its centre is at (x + 0.5, y + 0.5).
   Vec3 to_camera(const Vec3& world) const;

@@ -111,10 +111,9 @@ struct FrameContext {
   double eye_index[3];
   double w2i[9];  // world direction -> index direction
   float w2i_f[9];
-  // The camera's f, r and u in index space, and the screen offsets a = ax (x + 0.5) + a0, b = by (y + 0.5) + b0 of
-  // pixel (x, y): its direction is (f + a r + b u) / sqrt(1 + a^2 + b^2), as r, u and f are orthonormal.
+  // The camera's f, r and u in index space: pixel (x, y) looks along (f + a r + b u) / sqrt(1 + a^2 + b^2) for its
+  // offsets a, b (PixelCamera::offset_r, offset_u), as r, u and f are orthonormal.
   double f_index[3], r_index[3], u_index[3];
-  double ax = 0, a0 = 0, by = 0, b0 = 0;
   int width = 0, height = 0;
 };
 
@@ -363,7 +362,7 @@ struct Engine {
   // The pixel's ray in index space; the same expression for every caster, so they trace identical rays.
   template <class Real>
   Ray<Real> pixel_ray(int x, int y) const {
-    const double a = F.ax * (x + 0.5) + F.a0, b = F.by * (y + 0.5) + F.b0;
+    const double a = F.cam.offset_r(x), b = F.cam.offset_u(y);
     const double inv_length = 1.0 / std::sqrt(1.0 + a * a + b * b);
     double d[3];
     for (int r = 0; r < 3; ++r) d[r] = (F.f_index[r] + a * F.r_index[r] + b * F.u_index[r]) * inv_length;
@@ -938,7 +937,7 @@ struct Engine {
         if (cx >= r.x0 && cx <= r.x1 && cy >= r.y0 && cy <= r.y1) return true;
       return false;
     };
-    enum : uint8_t { kUnseen = 0, kHit = 1, kSkipped = 3, kDone = 4 };
+    enum : uint8_t { kUnseen = 0, kHit, kSkipped, kDone };
     // A line stops at a blank pixel outside the critical region once it has had a hit: blanks before the first
     // hit are where the line enters the projection beside the sheet, not past it.
     bool any_hit = false;
@@ -1262,10 +1261,6 @@ FrameStats Renderer::Impl::render(const CameraFrame& camera, FrameImages& out) {
       f.u_index[r] += f.w2i[3 * r + c] * f.cam.u[static_cast<std::size_t>(c)];
     }
   }
-  f.ax = 2.0 * f.cam.tan_half * f.cam.aspect / w;
-  f.a0 = -f.cam.tan_half * f.cam.aspect;
-  f.by = -2.0 * f.cam.tan_half / h;
-  f.b0 = f.cam.tan_half;
   // index -> camera: rows r, u, f applied to (origin + A p - eye).
   const Mat3 a = g.index_to_world_linear();
   const Vec3* axes[3] = {&f.cam.r, &f.cam.u, &f.cam.f};
