@@ -22,6 +22,10 @@ constexpr std::size_t kMaxFrames = 1000000;
 
 void validate_camera(const CameraFrame& c, const std::string& path, std::size_t index) {
   const std::string where = "frame " + std::to_string(index) + ": ";
+  for (const Vec3* p : {&c.eye, &c.look_at})
+    for (double x : *p)
+      if (!(std::abs(x) <= kMaxCoordinateMm))
+        throw InputError(path, where + (p == &c.eye ? "eye" : "look_at") + " lies more than 1 km from the origin");
   const Vec3 f = sub(c.look_at, c.eye);
   const double fl = std::sqrt(dot(f, f));
   if (!(fl > 1e-9)) throw InputError(path, where + "eye and look_at coincide");

@@ -21,7 +21,10 @@ struct CameraFrame {
 std::vector<CameraFrame> read_camera_path(const std::string& path, const Grid& grid);
 std::vector<CameraFrame> parse_camera_path(const std::string& json_text, const std::string& path, const Grid& grid);
 void write_camera_path(const std::string& path, const std::vector<CameraFrame>& frames);  // world coordinates
-// Throws InputError(path, "frame N: ...") for a degenerate frame.
+// A kilometre: larger than any scanner's world. Far beyond it steps of a few mm no longer change a coordinate
+// (1e120 + 10 == 1e120) and a camera's axes come out NaN, so points farther out are refused.
+inline constexpr double kMaxCoordinateMm = 1e6;
+// Throws InputError(path, "frame N: ...") for a degenerate frame or one more than kMaxCoordinateMm from the origin.
 void validate_camera(const CameraFrame& frame, const std::string& path, std::size_t index);
 
 struct PixelCamera {

@@ -24,9 +24,6 @@ Vec3 cross(const Vec3& a, const Vec3& b) {
 constexpr double kMergeMm = 1e-6;
 constexpr int kSub = 16;  // arc-length table entries per segment: the speed varies along a segment
 constexpr std::size_t kMaxPoints = 1000000;
-// A kilometre: larger than any scanner's world. Far beyond it a path is still finite, but steps of a few mm no
-// longer change a coordinate (1e120 + 10 == 1e120), so eye and look_at coincide and the frames come out NaN.
-constexpr double kMaxCoordinateMm = 1e6;
 
 // 5-point Gauss-Legendre on [-1, 1]: exact for the polynomial part of the speed and very close for its square root.
 constexpr double kGaussX[5] = {-0.9061798459386640, -0.5384693101056831, 0.0, 0.5384693101056831,

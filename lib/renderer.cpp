@@ -14,6 +14,7 @@
 
 #include "est.h"
 #include "field.h"
+#include "interrupt.h"
 #include "raster.h"
 #include "traversal.h"
 
@@ -1200,6 +1201,8 @@ void Renderer::Impl::render_tiles(FrameImages& out) {
     sc.gradient_cache.resize(Scratch::kGradientCacheSize);
     for (auto& e : sc.gradient_cache) e.key = -1;
     while (true) {
+      // A signal ends the frame at the next tile: one frame of a large image takes long enough to be waited for.
+      if (interrupted()) break;
       const int t = next.fetch_add(1);
       if (t >= ntiles) break;
       const PixelRect rect{(t % tx) * ts, (t / tx) * ts, std::min(frame.width, (t % tx + 1) * ts),
@@ -1222,6 +1225,7 @@ void Renderer::Impl::render_tiles(FrameImages& out) {
     for (int i = 0; i < threads; ++i) pool.emplace_back(work, i);
     for (auto& th : pool) th.join();
   }
+  check_interrupted();
 }
 
 FrameStats Renderer::Impl::render(const CameraFrame& camera, FrameImages& out) {

@@ -2,9 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <csignal>
 #include <cmath>
+#include <cstdlib>
 #include <random>
 
+#include "interrupt.h"
 #include "phantom.h"
 #include "scene_data.h"
 #include "volume_io.h"
@@ -302,6 +305,40 @@ TEST(Renderer, CameraInsideAnOpaqueObjectSeesItsInsideWall) {
     EXPECT_NEAR(d, 9.0, 0.35);  // the eye is within 0.25 mm of the centre
   }
   expect_cell_equals_conventional(v, nullptr, t, one_surface(0), c, 64, "inside an opaque sphere");
+}
+
+// A signal that arrives while a frame is rendered ends the frame at the next tile (an 8192 x 8192 frame takes
+// seconds): render throws Interrupted instead of finishing. Run in a child process, as the signal flag is global.
+TEST(RendererDeathTest, ASignalEndsTheFrameBeingRendered) {
+  GTEST_FLAG_SET(death_test_style, "threadsafe");
+  const Grid g = cube_grid(24, 1.0);
+  const Volume v = sample_phantom(sphere_phantom({11.5, 11.5, 11.5}, 6.0, 50.0, 800.0), g, ScalarType::Int16);
+  const Octree t = Octree::build(v, nullptr, {}, 4);
+  CameraFrame c;
+  c.eye = {11.5, -20, 11.5};
+  c.look_at = {11.5, 11.5, 11.5};
+  c.up = {0, 0, 1};
+  for (const Method m : {Method::Cell, Method::Conventional}) {
+    EXPECT_EXIT(
+        {
+          install_interrupt_handlers();
+          std::raise(SIGTERM);
+          RenderOptions o;
+          o.method = m;
+          o.threads = 2;
+          o.tile_size = 16;
+          Renderer r(v, nullptr, t, one_surface(0), o);
+          FrameImages img;
+          img.width = img.height = 64;
+          try {
+            r.render(c, img);
+          } catch (const Interrupted&) {
+            std::exit(3);
+          }
+          std::exit(0);
+        },
+        ::testing::ExitedWithCode(3), "");
+  }
 }
 
 TEST(Renderer, ThresholdChangeNeedsNoRebuild) {

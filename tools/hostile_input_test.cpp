@@ -279,6 +279,7 @@ void HostileInput::make_inputs() {
   spit(at("camera-broken.json"), R"({"frames": [{"eye": [0, 0, 0], "look_at": [1, 0, 0])");
   spit(at("camera-nan.json"), R"({"frames": [{"eye": [NaN, 0, 0], "look_at": [1, 0, 0]}]})");
   spit(at("camera-inf.json"), R"({"frames": [{"eye": [1e999, 0, 0], "look_at": [1, 0, 0]}]})");
+  spit(at("camera-far.json"), R"({"frames": [{"eye": [1e300, 0, 0], "look_at": [1, 0, 0]}]})");
   spit(at("camera-same.json"), R"({"frames": [{"eye": [1, 2, 3], "look_at": [1, 2, 3]}]})");
   spit(at("camera-empty.json"), R"({"frames": []})");
   spit(at("camera-up.json"), R"({"frames": [{"eye": [0, 0, 0], "look_at": [0, 0, 5], "up": [0, 0, 1]}]})");
@@ -444,6 +445,7 @@ std::vector<Case> json_cases() {
       {"camera eye NaN", render("--camera camera-nan.json"), 1, "camera-nan.json"},
       {"camera eye infinite", render("--camera camera-inf.json"), 1, "camera-inf.json"},
       {"camera eye on look_at", render("--camera camera-same.json"), 1, "camera-same.json"},
+      {"camera eye 1e300 mm away", render("--camera camera-far.json"), 1, "camera-far.json"},
       {"camera no frames", render("--camera camera-empty.json"), 1, "camera-empty.json"},
       {"camera up along the view", render("--camera camera-up.json"), 1, "camera-up.json"},
       {"camera fov 180", render("--camera camera-fov.json"), 1, "camera-fov.json"},
@@ -491,6 +493,7 @@ std::vector<Case> command_line_cases() {
       {"size zero", render("--size 0x10"), 2, "--size 0x10"},
       {"size not WxH", render("--size big"), 2, "--size big"},
       {"size 100000 square", render("--size 100000x100000"), 2, "--size 100000x100000"},
+      {"size 16384 square, 11 GB of buffers", render("--size 16384x16384"), 2, "--size 16384x16384"},
       {"size negative", render("--size 64x-64"), 2, "--size 64x-64"},
       {"several frames, no pattern", render("--output out/frame.png"), 2, "out/frame.png"},
       {"output pattern with %s", render("--output out/frame_%s.png"), 2, "out/frame_%s.png"},

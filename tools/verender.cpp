@@ -53,6 +53,9 @@ void parse_size(const std::string& spec, int& w, int& h) {
     throw ve::UsageError("--size " + spec + ": expected WxH, e.g. 512x512");
   }
   if (w < 1 || h < 1 || w > 16384 || h > 16384) throw ve::UsageError("--size " + spec + ": each side must be 1..16384");
+  // About 40 bytes of frame buffers a pixel: 8192 x 8192 is 2.7 GB, where 16384 x 16384 would take 11 GB.
+  if (int64_t{w} * h > int64_t{8192} * 8192)
+    throw ve::UsageError("--size " + spec + ": at most 8192 x 8192 = 67108864 pixels");
 }
 
 }  // namespace
