@@ -289,6 +289,95 @@ TEST_F(TubeScene, EarlyScanLineTerminationHolesAreRecovered) {
   EXPECT_LT(wrong_recovered * 10, wrong_unrecovered);
 }
 
+// World geometry end to end: a sphere sampled on an oblique, anisotropic grid whose direction matrix flips an axis
+// (as a scan stored feet first is), seen by a world-coordinate camera. Every pixel's depth must be the analytic
+// distance along the contract's pixel ray to the sphere in millimetres, whatever the index-to-world mapping: a
+// transposed direction, a spacing applied twice or a lost flip moves the hits by millimetres.
+TEST(Renderer, ObliqueAnisotropicFlippedGridKeepsWorldDistances) {
+  Grid g;
+  g.size = {40, 36, 20};
+  g.spacing = {0.8, 0.9, 2.0};
+  g.origin = {-10, 5, 20};
+  const double a = 0.5, b = 0.3;  // rotations about z and x; the third column negated
+  const Mat3 rz{std::cos(a), -std::sin(a), 0, std::sin(a), std::cos(a), 0, 0, 0, 1};
+  const Mat3 rx{1, 0, 0, 0, std::cos(b), -std::sin(b), 0, std::sin(b), std::cos(b)};
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) {
+      double sum = 0;
+      for (int k = 0; k < 3; ++k) sum += rz[3 * i + k] * rx[3 * k + j];
+      g.direction[3 * i + j] = j == 2 ? -sum : sum;
+    }
+  const Vec3 centre = g.index_to_world({19.5, 17.5, 9.5});
+  const double radius = 8.0;
+  const Volume v = sample_phantom(sphere_phantom(centre, radius, 50.0, 800.0), g, ScalarType::Int16);
+  const Octree t = Octree::build(v, nullptr, {}, 4);
+  CameraFrame c;
+  c.eye = {centre[0] + 21, centre[1] - 17, centre[2] + 13};
+  c.look_at = centre;
+  c.up = {0.2, 0.1, 1};
+  c.fov_deg = 50;
+  const int size = 64;
+  // The contract's pixel rays, computed here rather than taken from camera.h.
+  auto unit = [](Vec3 w) {
+    const double l = std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+    return Vec3{w[0] / l, w[1] / l, w[2] / l};
+  };
+  auto cross = [](const Vec3& p, const Vec3& q) {
+    return Vec3{p[1] * q[2] - p[2] * q[1], p[2] * q[0] - p[0] * q[2], p[0] * q[1] - p[1] * q[0]};
+  };
+  const Vec3 fw = unit({c.look_at[0] - c.eye[0], c.look_at[1] - c.eye[1], c.look_at[2] - c.eye[2]});
+  const Vec3 rw = unit(cross(fw, c.up)), uw = cross(rw, fw);
+  const double th = std::tan(c.fov_deg * std::acos(-1.0) / 360.0);
+  auto pixel_direction = [&](int x, int y) {
+    const double px = (2.0 * (x + 0.5) / size - 1.0) * th, py = (1.0 - 2.0 * (y + 0.5) / size) * th;
+    return unit({fw[0] + px * rw[0] + py * uw[0], fw[1] + px * rw[1] + py * uw[1], fw[2] + px * rw[2] + py * uw[2]});
+  };
+  // Without the specular term a pixel's grey is ambient + diffuse |n . d| with the sphere's radial world normal n:
+  // a normal taken in index space, or mapped by the direction without the spacing, is off by up to 30 degrees here.
+  Scene scene = one_surface(0);
+  scene.light.specular = 0;
+  for (const Method m : {Method::Cell, Method::Conventional}) {
+    const auto img = render(v, nullptr, t, scene, c, m, Intersection::Exact, size);
+    int checked = 0, worst_grey = 0;
+    double worst = 0;
+    for (int y = 0; y < size; ++y)
+      for (int x = 0; x < size; ++x) {
+        const Vec3 d = pixel_direction(x, y);
+        Vec3 oc;
+        for (int k = 0; k < 3; ++k) oc[k] = c.eye[k] - centre[k];
+        const double bq = oc[0] * d[0] + oc[1] * d[1] + oc[2] * d[2];
+        const double miss2 = oc[0] * oc[0] + oc[1] * oc[1] + oc[2] * oc[2] - bq * bq;  // squared ray-centre distance
+        const float depth = img.depth[static_cast<std::size_t>(y * size + x)];
+        // Rays within half a millimetre of the silhouette may go either way: sampling rounds the rim.
+        if (miss2 > (radius + 0.5) * (radius + 0.5)) {
+          EXPECT_FALSE(std::isfinite(depth)) << "pixel " << x << ", " << y << " should miss";
+        } else if (miss2 < (radius - 0.5) * (radius - 0.5)) {
+          ASSERT_TRUE(std::isfinite(depth)) << "pixel " << x << ", " << y << " should hit";
+          // The hit point's distance from the sphere, and its depth against the front root of the ray-sphere
+          // quadratic (it is the front one: the eye is outside).
+          Vec3 hit;
+          for (int k = 0; k < 3; ++k) hit[k] = oc[k] + depth * d[k];
+          const double off_surface = std::abs(std::sqrt(hit[0] * hit[0] + hit[1] * hit[1] + hit[2] * hit[2]) - radius);
+          worst = std::max(worst, off_surface);
+          const double expected = -bq - std::sqrt(radius * radius - miss2);
+          EXPECT_NEAR(depth, expected, 3 * 0.1 * radius / std::sqrt(radius * radius - miss2));
+          const double ndl = std::abs(hit[0] * d[0] + hit[1] * d[1] + hit[2] * d[2]) / radius;
+          const int grey = static_cast<int>(std::lround(
+              255 * std::min(1.0, double(scene.light.ambient) + double(scene.light.diffuse) * ndl)));
+          worst_grey = std::max(worst_grey, std::abs(int(img.rgb[3 * static_cast<std::size_t>(y * size + x)]) - grey));
+          ++checked;
+        }
+      }
+    EXPECT_GT(checked, size * size / 8);
+    // The cone profile's trilinear interpolant stays within h^2 / 8R (0.06 mm across the 2 mm slices) of the sphere.
+    EXPECT_LT(worst, 0.1) << (m == Method::Cell ? "cell" : "conventional");
+    // Central differences of the sampled cone across 2 mm slices tilt the normal by a degree or two.
+    EXPECT_LE(worst_grey, 6) << (m == Method::Cell ? "cell" : "conventional");
+    std::printf("%s: hits at most %.4f mm off the sphere, grey at most %d levels off, over %d pixels\n",
+                m == Method::Cell ? "cell" : "conventional", worst, worst_grey, checked);
+  }
+}
+
 TEST(Renderer, CameraInsideAnOpaqueObjectSeesItsInsideWall) {
   const Grid g = cube_grid(40, 1.0);
   const Vec3 centre{19.5, 19.5, 19.5};
