@@ -37,6 +37,7 @@ void BM_Frame(benchmark::State& state) {
   o.method = static_cast<ve::Method>(state.range(0));
   o.threads = 1;
   o.est = state.range(1) != 0;
+  o.est_after_hit = state.range(1) != 2;
   o.hole_fill = o.est;
   o.footprint_subcells = static_cast<int>(state.range(2));
   ve::Renderer r(f.scan, nullptr, f.octree, scene, o);
@@ -45,16 +46,20 @@ void BM_Frame(benchmark::State& state) {
   ve::FrameStats st = r.render(f.camera, img);  // fills the per-macro-cell caches, as a sequence's first frame does
   for (auto _ : state) st = r.render(f.camera, img);
   state.counters["local_rays_per_pixel"] = st.local_rays_per_pixel;
-  state.SetLabel(o.method == ve::Method::Cell ? (o.est ? "cell+est" : "cell") : "conventional");
+  state.SetLabel(o.method == ve::Method::Cell ? (o.est ? (o.est_after_hit ? "cell+est" : "cell+est first-blank") : "cell")
+                                              : "conventional");
   state.counters["footprint_subcells"] = static_cast<double>(o.footprint_subcells);
 }
-// Arguments: method (0 cell, 1 conventional), EST, footprint sub-cells per axis.
+// Arguments: method (0 cell, 1 conventional), EST (0 off, 1 after-hit rule, 2 first-blank rule), footprint
+// sub-cells per axis.
 BENCHMARK(BM_Frame)
     ->Args({0, 0, 1})
     ->Args({0, 0, 2})
     ->Args({0, 0, 4})
     ->Args({0, 1, 2})
     ->Args({0, 1, 4})
+    ->Args({0, 2, 2})
+    ->Args({0, 2, 4})
     ->Args({1, 0, 2})
     ->Unit(benchmark::kMillisecond)
     ->MinTime(2.0);

@@ -291,6 +291,8 @@ void HostileInput::make_inputs() {
   spit(at("markers-world-outside.json"),
        R"({"coordinates": "world", "markers": [{"label": 1, "point": [0, 0, -9000]}]})");
   spit(at("markers-broken.json"), R"({"coordinates": "index", "markers": [)");
+  spit(at("markers-swallowed.json"), R"({"coordinates": "index", "markers": [{"label": 1, "point": [9, 8, 7],
+      "radius_mm": 1}, {"label": 2, "point": [9, 8, 7], "radius_mm": 3}, {"label": 3, "point": [2, 2, 2]}]})");
   spit(at("markers-label-0.json"), R"({"coordinates": "index", "markers": [{"label": 0, "point": [1, 1, 1]}]})");
   spit(at("markers-inf.json"), R"({"coordinates": "index", "markers": [{"label": 1, "point": [-1e999, 1, 1]}]})");
   spit(at("seeds-outside.json"), R"({"coordinates": "index", "seeds": [{"point": [-3, 4, 4]}]})");
@@ -460,6 +462,9 @@ std::vector<Case> json_cases() {
        "markers-world-outside.json"},
       {"markers broken JSON", "vesegment markers --input ct.nrrd --markers markers-broken.json --output m.nrrd", 1,
        "markers-broken.json"},
+      {"markers of one label inside another's",
+       "vesegment markers --input ct.nrrd --markers markers-swallowed.json --output m.nrrd", 1,
+       "markers-swallowed.json"},
       {"markers label 0", "vesegment markers --input ct.nrrd --markers markers-label-0.json --output m.nrrd", 1,
        "markers-label-0.json"},
       {"markers infinite point", "vesegment markers --input ct.nrrd --markers markers-inf.json --output m.nrrd", 1,
