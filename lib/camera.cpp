@@ -39,6 +39,7 @@ void validate_camera(const CameraFrame& c, const std::string& path, std::size_t 
 std::vector<CameraFrame> parse_camera_path(const std::string& text, const std::string& path, const Grid& grid) {
   const auto doc = parse_json_text(text, path);
   if (!doc.is_object()) throw InputError(path, "camera path must be a JSON object");
+  json_reject_unknown_keys(doc, {"coordinates", "frames"}, path, "");
   std::string coords = "world";
   if (doc.contains("coordinates")) coords = json_string(doc, "coordinates", path, "");
   if (coords != "world" && coords != "index")
@@ -52,6 +53,7 @@ std::vector<CameraFrame> parse_camera_path(const std::string& text, const std::s
     const std::string where = "frames[" + std::to_string(i) + "]";
     const auto& fr = frames[i];
     if (!fr.is_object()) throw InputError(path, where + " must be an object");
+    json_reject_unknown_keys(fr, {"eye", "look_at", "up", "fov_deg"}, path, where);
     CameraFrame c;
     c.eye = json_vec3(fr, "eye", path, where);
     c.look_at = json_vec3(fr, "look_at", path, where);

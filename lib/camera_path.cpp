@@ -301,6 +301,7 @@ std::vector<Vec3> slicer_points(const nlohmann::json& doc, const std::string& pa
 }
 
 std::vector<Vec3> own_points(const nlohmann::json& doc, const std::string& path, const Grid* grid) {
+  json_reject_unknown_keys(doc, {"coordinates", "points"}, path, "");
   std::string coords = "world";
   if (doc.contains("coordinates")) coords = json_string(doc, "coordinates", path, "");
   if (coords != "world" && coords != "index")

@@ -71,6 +71,25 @@ double json_number(const nlohmann::json& obj, const char* key, const std::string
   return d;
 }
 
+void json_reject_unknown_keys(const nlohmann::json& obj, std::initializer_list<const char*> known,
+                              const std::string& path, const std::string& where) {
+  if (!obj.is_object()) return;
+  for (const auto& item : obj.items()) {
+    const std::string& key = item.key();
+    bool ok = key == "description";
+    for (const char* k : known) ok = ok || key == k;
+    if (ok) continue;
+    std::string list;
+    for (const char* k : known) list += (list.empty() ? "" : ", ") + std::string(k);
+    // The key is the file's text: keep the message one short line whatever it holds.
+    std::string shown = key.substr(0, 40);
+    for (char& c : shown)
+      if (static_cast<unsigned char>(c) < 0x20) c = '?';
+    throw InputError(path, (where.empty() ? std::string("top level") : where) + ": unknown key \"" + shown +
+                               (key.size() > 40 ? "...\"" : "\"") + " (known: " + list + ", description)");
+  }
+}
+
 std::string json_string(const nlohmann::json& obj, const char* key, const std::string& path, const std::string& where) {
   const auto& v = json_require(obj, key, path, where);
   if (!v.is_string()) throw InputError(path, at(where, key) + " must be a string");

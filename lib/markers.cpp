@@ -19,6 +19,7 @@ static std::string point_text(const Vec3& p) {
 MarkerSet parse_markers(const std::string& json_text, const std::string& file) {
   const nlohmann::json doc = parse_json_text(json_text, file);
   if (!doc.is_object()) throw InputError(file, "markers file must be a JSON object");
+  json_reject_unknown_keys(doc, {"coordinates", "markers", "seeds"}, file, "");
   MarkerSet set;
   set.source = file;
   const std::string coords = json_string(doc, "coordinates", file, "");
@@ -35,6 +36,7 @@ MarkerSet parse_markers(const std::string& json_text, const std::string& file) {
     const std::string where = std::string(key) + "[" + std::to_string(m) + "]";
     const auto& e = list[m];
     if (!e.is_object()) throw InputError(file, where + " must be an object");
+    json_reject_unknown_keys(e, {"label", "point", "radius_mm"}, file, where);
     Marker mk;
     if (e.contains("label") || !seeds) {
       const double l = json_number(e, "label", file, where);

@@ -43,6 +43,13 @@ TEST(Markers, RefusesWrongTypesWithTheFileName) {
   EXPECT_NE(error_of(R"({"coordinates": "index", "markers": [{"label": 1.5, "point": [1, 2, 3]}]})"), "");
   EXPECT_NE(error_of(R"({"coordinates": "index", "markers": [{"label": 0, "point": [1, 2, 3]}]})"), "");
   EXPECT_NE(error_of(R"({"coordinates": "index", "markers": [{"label": "1", "point": [1, 2, 3]}]})"), "");
+  // A misspelt key would leave its default in place (radius 0: a single voxel) without a word.
+  const std::string misspelt =
+      error_of(R"({"coordinates": "index", "markers": [{"label": 1, "point": [1, 2, 3], "radius": 4}]})");
+  EXPECT_NE(misspelt.find("m.json"), std::string::npos) << misspelt;
+  EXPECT_NE(misspelt.find("markers[0]: unknown key \"radius\""), std::string::npos) << misspelt;
+  EXPECT_NE(misspelt.find("radius_mm"), std::string::npos) << misspelt;  // the known keys are listed
+  EXPECT_NE(error_of(R"({"coordinates": "index", "marker": [{"label": 1, "point": [1, 2, 3]}]})"), "");
   EXPECT_NE(error_of(R"({"coordinates": "index", "markers": [{"label": 1, "point": [1, 2]}]})"), "");
   EXPECT_NE(error_of(R"({"coordinates": "index", "markers": [{"label": 1, "point": [1, "a", 3]}]})"), "");
   EXPECT_NE(error_of(R"({"coordinates": "index", "markers": [{"label": 1, "point": [1, 2, 3], "radius_mm": -1}]})"), "");

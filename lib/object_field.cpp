@@ -23,6 +23,7 @@ const char* field_kind_name(FieldKind kind) {
 
 std::vector<ObjectField> read_object_fields(const std::string& path, const Grid& scan_grid) {
   const nlohmann::json doc = read_json_file(path);
+  json_reject_unknown_keys(doc, {"objects"}, path, "");
   const auto& list = json_require(doc, "objects", path);
   if (!list.is_array() || list.empty()) throw InputError(path, "\"objects\" must be a non-empty array");
   if (list.size() > 65535) throw InputError(path, "too many objects");
@@ -32,6 +33,7 @@ std::vector<ObjectField> read_object_fields(const std::string& path, const Grid&
     const auto& e = list[i];
     const std::string where = "objects[" + std::to_string(i) + "]";
     if (!e.is_object()) throw InputError(path, where + " must be an object");
+    json_reject_unknown_keys(e, {"label", "name", "field", "offset", "file", "outside", "floor"}, path, where);
     ObjectField f;
     const double label = json_number(e, "label", path, where);
     if (label < 1 || label > 65535 || label != std::floor(label))

@@ -18,6 +18,7 @@ static std::array<float, 3> color_of(const nlohmann::json& obj, const char* key,
 Scene parse_scene(const std::string& text, const std::string& path) {
   const auto doc = parse_json_text(text, path);
   if (!doc.is_object()) throw InputError(path, "scene must be a JSON object");
+  json_reject_unknown_keys(doc, {"surfaces", "background", "light"}, path, "");
   Scene s;
   const auto& list = json_require(doc, "surfaces", path);
   if (!list.is_array() || list.empty()) throw InputError(path, "\"surfaces\" must be a non-empty array");
@@ -26,6 +27,7 @@ Scene parse_scene(const std::string& text, const std::string& path) {
     const std::string where = "surfaces[" + std::to_string(i) + "]";
     const auto& e = list[i];
     if (!e.is_object()) throw InputError(path, where + " must be an object");
+    json_reject_unknown_keys(e, {"name", "object", "threshold", "color", "opacity"}, path, where);
     Surface f;
     f.name = e.contains("name") ? json_string(e, "name", path, where) : where;
     const double object = e.contains("object") ? json_number(e, "object", path, where) : 0.0;
@@ -33,6 +35,8 @@ Scene parse_scene(const std::string& text, const std::string& path) {
       throw InputError(path, where + ".object must be an integer from 0 to 65535");
     f.object = static_cast<uint32_t>(object);
     f.threshold = json_number(e, "threshold", path, where);
+    // Rendering compares thresholds in float: beyond this a threshold would turn into infinity and match nothing.
+    if (!(std::abs(f.threshold) <= 1e30)) throw InputError(path, where + ".threshold must lie within +-1e30");
     if (e.contains("color")) f.color = color_of(e, "color", path, where);
     if (e.contains("opacity")) {
       const double o = json_number(e, "opacity", path, where);
@@ -45,6 +49,7 @@ Scene parse_scene(const std::string& text, const std::string& path) {
   if (doc.contains("light")) {
     const auto& l = doc["light"];
     if (!l.is_object()) throw InputError(path, "light must be an object");
+    json_reject_unknown_keys(l, {"ambient", "diffuse", "specular", "shininess"}, path, "light");
     auto get = [&](const char* key, float& out, double lo, double hi) {
       if (!l.contains(key)) return;
       const double v = json_number(l, key, path, "light");

@@ -274,6 +274,9 @@ void HostileInput::make_inputs() {
   spit(at("scene-colour.json"), R"({"surfaces": [{"threshold": 0, "color": [2, 0, 0]}]})");
   spit(at("scene-opacity.json"), R"({"surfaces": [{"threshold": 0, "opacity": 0}]})");
   spit(at("scene-string-threshold.json"), R"({"surfaces": [{"threshold": "high"}]})");
+  spit(at("scene-misspelt-key.json"), R"({"surfaces": [{"threshold": 0, "colour": [1, 0, 0]}]})");
+  spit(at("scene-huge-threshold.json"), R"({"surfaces": [{"threshold": 1e300}]})");
+  spit(at("camera-misspelt-key.json"), R"({"frames": [{"eye": [0, 0, 0], "look_at": [1, 0, 0], "fov": 30}]})");
   spit(at("scene-deep.json"), std::string(200, '[') + std::string(200, ']'));
   spit(at("scene-array.json"), "[1, 2, 3]");
   spit(at("camera-broken.json"), R"({"frames": [{"eye": [0, 0, 0], "look_at": [1, 0, 0])");
@@ -438,6 +441,9 @@ std::vector<Case> json_cases() {
       {"scene colour out of range", render("--scene scene-colour.json"), 1, "scene-colour.json"},
       {"scene opacity 0", render("--scene scene-opacity.json"), 1, "scene-opacity.json"},
       {"scene threshold a string", render("--scene scene-string-threshold.json"), 1, "scene-string-threshold.json"},
+      {"scene key misspelt (colour)", render("--scene scene-misspelt-key.json"), 1, "scene-misspelt-key.json"},
+      {"scene threshold beyond float", render("--scene scene-huge-threshold.json"), 1, "scene-huge-threshold.json"},
+      {"camera key misspelt (fov)", render("--camera camera-misspelt-key.json"), 1, "camera-misspelt-key.json"},
       {"scene nested 200 deep", render("--scene scene-deep.json"), 1, "scene-deep.json"},
       {"scene a FIFO", render("--scene fifo.json"), 1, "fifo.json"},
       {"scene a folder", render("--scene folder.json"), 1, "folder.json"},
