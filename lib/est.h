@@ -8,10 +8,14 @@
 //   - its representative normal (the gradient of the trilinear interpolant at the cell's centre) is seen at a
 //     grazing angle: there the sheet folds over in screen space and hits can lie beyond a blank pixel, or
 //   - the normal deviates strongly from the cell's mean normal: a second sheet or a tight bend in the cell.
+// A macro-cell whose surface cells fall apart into several 26-connected pieces holds several sheets (two vessels
+// side by side, the two walls of a bronchus): a line that has crossed one and found a blank pixel may still have the
+// next ahead, with normals as calm as the first's, so such a macro-cell gets no EST.
 // A macro-cell whose normals do not agree at all, with too many critical cells, or whose projection is small for
 // its number of surface cells, gets no EST. What the
 // representative normals miss is caught afterwards by hole recovery (renderer.cpp).
 #pragma once
+#include <bit>
 #include <cmath>
 #include <cstdint>
 
@@ -34,6 +38,41 @@ enum class ScanOrder : uint8_t { LeftToRight, RightToLeft, TopToBottom, BottomTo
 inline ScanOrder scan_order_from(double dx, double dy) {
   if (std::abs(dx) >= std::abs(dy)) return dx >= 0 ? ScanOrder::LeftToRight : ScanOrder::RightToLeft;
   return dy >= 0 ? ScanOrder::TopToBottom : ScanOrder::BottomToTop;
+}
+
+// True when the set cells of an n x n x n bitset (bit x + n (y + n z)) form one 26-connected piece, or none.
+inline bool one_piece(const uint64_t* cells, int n) {
+  const int total = n * n * n, words = (total + 63) / 64;
+  int first = -1, count = 0;
+  for (int w = 0; w < words; ++w) {
+    const int c = std::popcount(cells[w]);
+    if (c && first < 0) first = 64 * w + std::countr_zero(cells[w]);
+    count += c;
+  }
+  if (count <= 1) return true;
+  // Flood from the first cell over a copy of the bitset; cells are cleared as they are reached.
+  uint64_t left[64];  // n <= 16: 4096 bits
+  for (int w = 0; w < words; ++w) left[w] = cells[w];
+  int16_t stack[4096];
+  int top = 0, reached = 1;
+  left[first >> 6] &= ~(uint64_t{1} << (first & 63));
+  stack[top++] = static_cast<int16_t>(first);
+  while (top > 0) {
+    const int b = stack[--top];
+    const int x = b % n, y = (b / n) % n, z = b / (n * n);
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int nx = x + dx, ny = y + dy, nz = z + dz;
+          if (nx < 0 || ny < 0 || nz < 0 || nx >= n || ny >= n || nz >= n) continue;
+          const int nb = nx + n * (ny + n * nz);
+          if (!((left[nb >> 6] >> (nb & 63)) & 1)) continue;
+          left[nb >> 6] &= ~(uint64_t{1} << (nb & 63));
+          stack[top++] = static_cast<int16_t>(nb);
+          ++reached;
+        }
+  }
+  return reached == count;
 }
 
 // Index-space gradient of the trilinear interpolant of corners c (x fastest) at the cell's centre.

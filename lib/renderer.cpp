@@ -609,7 +609,7 @@ struct Engine {
       }
     }
     ScanOrder order = ScanOrder::LeftToRight;
-    const bool est = R.options.est && est_setup(m, box, act, nact, sc, order);
+    const bool est = R.options.est && est_setup(m, box, act, nact, combined, sc, order);
     scan_grid(est, order, sc, cast);
   }
 
@@ -797,7 +797,8 @@ struct Engine {
 
   // ---- early scan line termination (section 5.2; criteria in est.h) ----
   // Decides the scan order and the critical region of a macro-cell; false when EST must not be used in it.
-  bool est_setup(const Int3& m, const IBox& box, const ActiveSurface* act, int nact, Scratch& sc, ScanOrder& order) {
+  bool est_setup(const Int3& m, const IBox& box, const ActiveSurface* act, int nact, const uint64_t* combined,
+                 Scratch& sc, ScanOrder& order) {
     const EstParameters prm;
     sc.critical.clear();
     int64_t surface_cells = 0;
@@ -805,6 +806,7 @@ struct Engine {
       for (int wi = 0; wi < R.words_per_cell; ++wi) surface_cells += std::popcount(act[i].bits[wi]);
     const auto pixels = std::count_if(sc.face.begin(), sc.face.end(), [](uint8_t f) { return f != 0; });
     if (static_cast<double>(pixels) < prm.min_pixels_per_cell * static_cast<double>(surface_cells)) return false;
+    if (!one_piece(combined, n)) return false;  // several sheets
     double sum[3] = {0, 0, 0};
     int count = 0;
     struct CellNormal {
