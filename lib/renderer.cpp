@@ -934,18 +934,24 @@ struct Engine {
     }
     sc.status.assign(static_cast<std::size_t>(gw) * static_cast<std::size_t>(gh), 0);
     sc.skipped.clear();
-    auto critical = [&](int x, int y) {
+    const bool rows = order == ScanOrder::LeftToRight || order == ScanOrder::RightToLeft;
+    const bool forward = order == ScanOrder::LeftToRight || order == ScanOrder::TopToBottom;
+    // A line may stop at pixel (x, y) only when no critical cell's projection lies on the rest of the line: the part
+    // of the surface EST could miss lies beyond a silhouette, and the blank pixel before it is outside the
+    // silhouette's own cells (a fold seen edge-on, whose far layer starts a few pixels further on).
+    auto critical_ahead = [&](int x, int y) {
       const double cx = x + 0.5, cy = y + 0.5;
-      for (const auto& r : sc.critical)
-        if (cx >= r.x0 && cx <= r.x1 && cy >= r.y0 && cy <= r.y1) return true;
+      for (const auto& r : sc.critical) {
+        if (rows ? (cy < r.y0 || cy > r.y1) : (cx < r.x0 || cx > r.x1)) continue;
+        const double at = rows ? cx : cy, lo = rows ? r.x0 : r.y0, hi = rows ? r.x1 : r.y1;
+        if (forward ? hi >= at : lo <= at) return true;
+      }
       return false;
     };
     enum : uint8_t { kUnseen = 0, kHit, kSkipped, kDone };
-    // A line stops at a blank pixel outside the critical region once it has had a hit: blanks before the first
-    // hit are where the line enters the projection beside the sheet, not past it.
+    // A line stops at a blank pixel with no critical cell ahead once it has had a hit: blanks before the first hit
+    // are where the line enters the projection beside the sheet, not past it.
     bool any_hit = false;
-    const bool rows = order == ScanOrder::LeftToRight || order == ScanOrder::RightToLeft;
-    const bool forward = order == ScanOrder::LeftToRight || order == ScanOrder::TopToBottom;
     const int lines = rows ? gh : gw, len = rows ? gw : gh;
     // Along a line: grid index, x and y step together; the skipped rest of a line is only recorded for recovery.
     const int along = (rows ? 1 : gw) * (forward ? 1 : -1);
@@ -964,7 +970,7 @@ struct Engine {
         if (v == Visit::Hit) {  // recovery reads hits and skipped pixels only
           sc.status[static_cast<std::size_t>(gi)] = kHit;
           line_hit = any_hit = true;
-        } else if (v == Visit::Blank && (line_hit || !R.options.est_after_hit) && !critical(x, y)) {
+        } else if (v == Visit::Blank && (line_hit || !R.options.est_after_hit) && !critical_ahead(x, y)) {
           ++k;
           gi += along;
           break;
