@@ -28,6 +28,7 @@ constexpr float kOpaqueAlpha = 0.999f;
 // scene's lifetime: threshold changes reset them, camera moves do not.
 struct CellEntry {
   uint8_t lo[3], hi[3];  // local cell box [lo, hi) within the macro-cell; lo >= hi on any axis: no surface
+  bool one_piece = true;  // the surface cells are one 26-connected piece (computed with EST only)
   bool empty() const { return lo[0] >= hi[0]; }
 };
 
@@ -296,6 +297,7 @@ struct Engine {
       e.hi[a] = hi[a];
     }
     if (lo[0] == 255) e.lo[0] = 1, e.hi[0] = 0;
+    e.one_piece = !R.options.est || ve::one_piece(bits, n);
   }
 
   // ---- shading ----
@@ -609,7 +611,8 @@ struct Engine {
       }
     }
     ScanOrder order = ScanOrder::LeftToRight;
-    const bool est = R.options.est && est_setup(m, box, act, nact, combined, sc, order);
+    const bool est = R.options.est && est_setup(m, box, act, nact, nact == 1 ? ents[0]->one_piece : one_piece(combined, n),
+                                                sc, order);
     scan_grid(est, order, sc, cast);
   }
 
@@ -797,8 +800,8 @@ struct Engine {
 
   // ---- early scan line termination (section 5.2; criteria in est.h) ----
   // Decides the scan order and the critical region of a macro-cell; false when EST must not be used in it.
-  bool est_setup(const Int3& m, const IBox& box, const ActiveSurface* act, int nact, const uint64_t* combined,
-                 Scratch& sc, ScanOrder& order) {
+  bool est_setup(const Int3& m, const IBox& box, const ActiveSurface* act, int nact, bool one_piece, Scratch& sc,
+                 ScanOrder& order) {
     const EstParameters prm;
     sc.critical.clear();
     int64_t surface_cells = 0;
@@ -806,7 +809,7 @@ struct Engine {
       for (int wi = 0; wi < R.words_per_cell; ++wi) surface_cells += std::popcount(act[i].bits[wi]);
     const auto pixels = std::count_if(sc.face.begin(), sc.face.end(), [](uint8_t f) { return f != 0; });
     if (static_cast<double>(pixels) < prm.min_pixels_per_cell * static_cast<double>(surface_cells)) return false;
-    if (!one_piece(combined, n)) return false;  // several sheets
+    if (!one_piece) return false;  // several sheets
     double sum[3] = {0, 0, 0};
     int count = 0;
     struct CellNormal {
