@@ -42,6 +42,7 @@ inline ScanOrder scan_order_from(double dx, double dy) {
 
 // True when the set cells of an n x n x n bitset (bit x + n (y + n z)) form one 26-connected piece, or none.
 inline bool one_piece(const uint64_t* cells, int n) {
+  if (n < 1 || n > 16) return false;  // beyond the octree's largest macro-cell: treated as several sheets (no EST)
   const int total = n * n * n, words = (total + 63) / 64;
   int first = -1, count = 0;
   for (int w = 0; w < words; ++w) {
