@@ -61,9 +61,11 @@ int main(int argc, char** argv) {
   auto* sm = app.add_option("--smooth-mm", smooth,
                             "Gaussian smoothing of the centre line, sigma in mm (default: two voxels)")
                  ->check(CLI::Range(0.0, 1000.0));
+  // At about 200 bytes a frame, 100000 frames (an hour at 30 frames a second) write 20 MB, within the 64 MB a JSON
+  // reader accepts (json_util.h): every path vepath writes is one verender reads.
   app.add_option("--frames", frames, "Number of frames, equally spaced along the path")
       ->required()
-      ->check(CLI::Range(2, 1000000));
+      ->check(CLI::Range(2, 100000));
   app.add_option("--look-ahead-mm", look_ahead, "Look at the point this far further along the path (0: the tangent)")
       ->check(CLI::Range(0.0, 10000.0))
       ->capture_default_str();

@@ -227,6 +227,16 @@ TEST_F(Vepath, KeyframesInWorldAndIndexCoordinates) {
   EXPECT_LT(norm(sub(fa.back().eye, g.index_to_world(idx[3]))), 1e-9);
 }
 
+// The longest path vepath writes is one the camera-path reader (and so verender) accepts: a million frames made a
+// 194 MB file that the 64 MB JSON limit refused.
+TEST_F(Vepath, TheLongestPathItWritesCanBeRead) {
+  write("k.json", R"({"points": [[0, 0, 0], [0, 0, 500]]})");
+  ASSERT_EQ(run("--keyframes " + path("k.json") + " --frames 100000 --up 0,1,0 --output " + path("long.json")).code, 0);
+  ve::Grid g;
+  g.size = {2, 2, 2};
+  EXPECT_EQ(ve::read_camera_path(path("long.json"), g).size(), 100000u);
+}
+
 TEST_F(Vepath, SlicerMarkupsInRasAndLpsGiveTheSameWorldPath) {
   const double lps[4][3] = {{12.5, -30.25, 80.0}, {15.0, -28.0, 60.5}, {9.75, -20.0, 41.0}, {4.0, -5.5, 30.0}};
   auto markups = [&](const char* system, double sx, double sy) {
@@ -295,6 +305,7 @@ TEST_F(Vepath, CommandLineMistakesAreUsageErrors) {
   EXPECT_EQ(run("--frames 10" + out).code, 2);
   EXPECT_EQ(run("--keyframes " + k + out).code, 2);                     // no --frames
   EXPECT_EQ(run("--keyframes " + k + " --frames 1" + out).code, 2);     // too few
+  EXPECT_EQ(run("--keyframes " + k + " --frames 100001" + out).code, 2);  // more than a reader takes
   EXPECT_EQ(run("--keyframes " + k + " --frames 10 --up 0,0,1" + out).code, 2);  // parallel to the view
   EXPECT_EQ(run("--keyframes " + k + " --frames 10 --up 0,1" + out).code, 2);
   EXPECT_EQ(run("--keyframes " + k + " --frames 10 --look-ahead-mm -1" + out).code, 2);
