@@ -124,6 +124,15 @@ PaintedMarkers paint_markers(const MarkerSet& set, const Grid& grid) {
     }
   std::sort(present.begin(), present.end());
   present.erase(std::unique(present.begin(), present.end()), present.end());
+  if (out.conflicts > 0) {  // a label whose every voxel another label also claims would vanish from the result
+    std::vector<char> kept(65536, 0);
+    for (uint16_t l : out.labels) kept[l] = 1;
+    for (uint32_t p : present)
+      if (!kept[p])
+        throw InputError(set.source, "label " + std::to_string(p) + " keeps no marker voxel: another label's " +
+                                         "markers claim all of them (" + std::to_string(out.conflicts) +
+                                         " voxels claimed twice)");
+  }
   out.present = present;
   return out;
 }

@@ -41,7 +41,8 @@ struct PaintedMarkers {
 
 // Paints each marker as the ball of voxels whose centres lie within radius_mm of its point (world distance, so
 // anisotropic spacing is honoured), always including its nearest voxel. Voxels that balls of different labels
-// both claim stay unlabelled so that neither label wins by file order.
+// both claim stay unlabelled so that neither label wins by file order; a label left with no voxel at all is an
+// InputError naming the file.
 PaintedMarkers paint_markers(const MarkerSet& set, const Grid& grid);
 
 // A marker label volume (any integer type, values 0..65534) on the scan's grid; InputError naming the file when

@@ -110,6 +110,19 @@ TEST(Markers, OverlapOfDifferentLabelsIsLeftToTheFlood) {
   EXPECT_EQ(p.labels[g.linear_index(13, 10, 10)], 2);
 }
 
+TEST(Markers, ALabelSwallowedByAnothersBallIsRefused) {
+  const MarkerSet s = parse_markers(R"({"coordinates": "index", "markers": [
+      {"label": 1, "point": [10, 10, 10], "radius_mm": 1}, {"label": 2, "point": [10, 10, 10], "radius_mm": 3}]})",
+                                    "m.json");
+  try {
+    paint_markers(s, grid());
+    FAIL() << "label 1 has no voxel left";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("m.json"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("label 1 keeps no marker voxel"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Markers, LabelVolumeMustShareTheGrid) {
   const Grid g = grid();
   Volume v(g, ScalarType::UInt8);

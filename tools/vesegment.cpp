@@ -261,15 +261,6 @@ void run_markers(const MarkersArgs& a) {
     marker_count = set.markers.size();
     painted = ve::paint_markers(set, ct.grid());
   }
-  if (painted.conflicts > 0) {  // voxels two labels claim are left unmarked: a label may have lost all of its own
-    std::vector<int64_t> seeds(65536, 0);
-    for (uint16_t l : painted.labels) ++seeds[l];
-    for (uint32_t p : painted.present)
-      if (seeds[p] == 0)
-        throw ve::InputError(a.markers, "label " + std::to_string(p) + " keeps no marker voxel: another label's " +
-                                            "markers claim all of them (" + std::to_string(painted.conflicts) +
-                                            " voxels claimed twice)");
-  }
   for (uint32_t k : keep)
     if (!std::binary_search(painted.present.begin(), painted.present.end(), k)) {
       std::string have;
