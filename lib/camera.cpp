@@ -1,6 +1,7 @@
 #include "camera.h"
 
 #include <cmath>
+#include <sstream>
 
 #include "atomic_file.h"
 #include "json_util.h"
@@ -33,7 +34,11 @@ void validate_camera(const CameraFrame& c, const std::string& path, std::size_t 
   if (!(ul > 1e-12)) throw InputError(path, where + "up is a zero vector");
   const Vec3 r = cross(f, c.up);
   if (!(std::sqrt(dot(r, r)) > 1e-6 * fl * ul)) throw InputError(path, where + "up is parallel to the view direction");
-  if (!(c.fov_deg > 0.0 && c.fov_deg < 179.0)) throw InputError(path, where + "fov_deg must be between 0 and 179");
+  if (!(c.fov_deg > 0.0 && c.fov_deg < 179.0)) {
+    std::ostringstream v;
+    v << c.fov_deg;
+    throw InputError(path, where + "fov_deg must be above 0 and below 179 degrees, not " + v.str());
+  }
 }
 
 std::vector<CameraFrame> parse_camera_path(const std::string& text, const std::string& path, const Grid& grid) {

@@ -179,7 +179,7 @@ std::vector<CameraFrame> make_camera_path(const CatmullRomSpline& spline, const 
   if (o.frames < 2) throw UsageError("a camera path needs at least 2 frames");
   if (!(std::isfinite(o.look_ahead_mm) && o.look_ahead_mm >= 0))
     throw UsageError("the look-ahead distance must be a finite number >= 0 mm");
-  if (!(o.fov_deg > 0 && o.fov_deg < 179)) throw UsageError("the field of view must be between 0 and 179 degrees");
+  if (!(o.fov_deg > 0 && o.fov_deg < 179)) throw UsageError("the field of view must be above 0 and below 179 degrees");
   const double length = spline.length(), ahead_mm = o.look_ahead_mm;
 
   // The point looked at, and the unit view direction, from arc length s.
