@@ -5,18 +5,24 @@
 # that a change in machine load hits both; prints the median over the runs of each run's median CPU ms per frame,
 # the mean local rays per pixel and the ratio on / off.
 #
-#   scripts/est-timing.sh [--build DIR] [--scene-dir DIR] [--runs N]
+#   scripts/est-timing.sh [--build DIR] [--scene-dir DIR] [--runs N] [--output DIR]
+#
+# Outputs in OUTPUT (default out/est-timing): est-timing.md (the table printed), est-frames.csv (per frame and
+# configuration: local rays per pixel and CPU ms, median over the runs, EST off beside on) and est-frames.png (the
+# wall scene's frames: rays per pixel and CPU ms, off against on).
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 build=$here/build
 dir=$here/out/bench-frames/chest-cta
 runs=3
+out=$here/out/est-timing
 while [[ $# -gt 0 ]]; do
   case $1 in
     --build) build=$(cd "$2" && pwd); shift ;;
     --scene-dir) dir=$(cd "$2" && pwd); shift ;;
     --runs) runs=$2; shift ;;
-    -h|--help) sed -n '2,8p' "$0"; exit 0 ;;
+    --output) out=$2; shift ;;
+    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
     *) echo "est-timing.sh: unknown option $1" >&2; exit 2 ;;
   esac
   shift
@@ -25,6 +31,7 @@ for f in scene-labels.nrrd scene.veoct path.json surface.json background.json bo
   [[ -f "$dir/$f" ]] || { echo "est-timing.sh: $dir/$f missing (run scripts/bench-frames.sh first)" >&2; exit 1; }
 done
 ct=$here/testdata/chest-cta/ct.nii.gz
+mkdir -p "$out"
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 configs="surface:2 surface:4 background:2 both:2"
@@ -38,16 +45,47 @@ for ((r = 1; r <= runs; r++)); do
     done
   done
 done
-/usr/bin/python3 - "$work" "$runs" "$configs" <<'PY'
+/usr/bin/python3 - "$work" "$runs" "$configs" "$out" <<'PY'
 import json, statistics, sys
-work, runs, configs = sys.argv[1], int(sys.argv[2]), sys.argv[3].split()
-print("| scene, footprint sub-cells | EST off: ms, rays/px | EST + recovery: ms, rays/px | time ratio |")
-print("|---|---|---|---|")
+work, runs, configs, out = sys.argv[1], int(sys.argv[2]), sys.argv[3].split(), sys.argv[4]
+lines = ["| scene, footprint sub-cells | EST off: ms, rays/px | EST + recovery: ms, rays/px | time ratio |", "|---|---|---|---|"]
+csv = ["scene,footprint_subcells,frame,rays_off,rays_on,cpu_ms_off,cpu_ms_on"]
 for c in configs:
     scene, sub = c.split(":")
-    row = []
+    row, per_frame = [], []
     for est in ("off", "on"):
-        s = [json.load(open(f"{work}/{scene}-{sub}-{est}-{r}.json"))["summary"] for r in range(1, runs + 1)]
+        docs = [json.load(open(f"{work}/{scene}-{sub}-{est}-{r}.json")) for r in range(1, runs + 1)]
+        s = [d["summary"] for d in docs]
         row.append((statistics.median(x["cpu_ms"]["median"] for x in s), s[0]["local_rays_per_pixel"]["mean"]))
-    print(f"| {scene}, {sub} | {row[0][0]:.1f}, {row[0][1]:.3f} | {row[1][0]:.1f}, {row[1][1]:.3f} | {row[1][0] / row[0][0]:.2f} |")
+        # Rays per pixel are the same in every run; the CPU time of a frame is its median over the runs.
+        per_frame.append([(f["index"], f["local_rays_per_pixel"], statistics.median(d["frames"][i]["cpu_ms"] for d in docs))
+                          for i, f in enumerate(docs[0]["frames"])])
+    lines.append(f"| {scene}, {sub} | {row[0][0]:.1f}, {row[0][1]:.3f} | {row[1][0]:.1f}, {row[1][1]:.3f} | {row[1][0] / row[0][0]:.2f} |")
+    frames = [f"{off[0]} {off[1]:.4f} {on[1]:.4f} {off[2]:.2f} {on[2]:.2f}" for off, on in zip(*per_frame)]
+    csv += [f"{scene},{sub}," + f.replace(" ", ",") for f in frames]
+    if scene == "surface":  # the chart's data
+        open(f"{out}/wall-{sub}.dat", "w").write("\n".join(frames) + "\n")
+open(f"{out}/est-timing.md", "w").write("\n".join(lines) + "\n")
+open(f"{out}/est-frames.csv", "w").write("\n".join(csv) + "\n")
+print("\n".join(lines))
 PY
+if command -v gnuplot >/dev/null; then
+  gnuplot <<EOF2
+set terminal pngcairo size 1000,720 font ",10"
+set output "$out/est-frames.png"
+set multiplot layout 2,1 title "chest-cta trachea path, wall only, 512x512, one thread: EST with recovery against EST off, per frame"
+set grid; set key outside right top; set xlabel "frame"
+set ylabel "local rays per pixel"
+plot "$out/wall-2.dat" using 1:2 with lines lw 2 lc rgb "#1b9e77" title "half-cells, EST off", \\
+     "" using 1:3 with lines lw 2 dt 2 lc rgb "#1b9e77" title "half-cells, EST on", \\
+     "$out/wall-4.dat" using 1:2 with lines lw 2 lc rgb "#7570b3" title "quarter-cells, EST off", \\
+     "" using 1:3 with lines lw 2 dt 2 lc rgb "#7570b3" title "quarter-cells, EST on", \\
+     1.2 with lines lc rgb "red" title "the issue's 1.2"
+set ylabel "CPU ms (median over the runs)"
+plot "$out/wall-2.dat" using 1:4 with lines lw 2 lc rgb "#1b9e77" title "half-cells, EST off", \\
+     "" using 1:5 with lines lw 2 dt 2 lc rgb "#1b9e77" title "half-cells, EST on", \\
+     "$out/wall-4.dat" using 1:4 with lines lw 2 lc rgb "#7570b3" title "quarter-cells, EST off", \\
+     "" using 1:5 with lines lw 2 dt 2 lc rgb "#7570b3" title "quarter-cells, EST on"
+unset multiplot
+EOF2
+fi
