@@ -74,18 +74,24 @@ struct FieldSampler {
     return o ? object(*o, i, j, k) : organ(index(i, j, k));
   }
 
+  // The organ field's corners of cell (i,j,k), as corners(nullptr, ...) gives them; inlined into the renderer's
+  // commonest loop.
+  [[gnu::always_inline]] void organ_corners(int64_t i, int64_t j, int64_t k, float c[8]) const {
+    const int64_t idx = index(i, j, k);
+    c[0] = static_cast<float>(scan[idx]);
+    c[1] = static_cast<float>(scan[idx + 1]);
+    c[2] = static_cast<float>(scan[idx + sy]);
+    c[3] = static_cast<float>(scan[idx + sy + 1]);
+    c[4] = static_cast<float>(scan[idx + sz]);
+    c[5] = static_cast<float>(scan[idx + sz + 1]);
+    c[6] = static_cast<float>(scan[idx + sz + sy]);
+    c[7] = static_cast<float>(scan[idx + sz + sy + 1]);
+  }
+
   // The 8 corners of cell (i,j,k) in the order x fastest: c[a + 2b + 4c] at (i+a, j+b, k+c).
   void corners(const ObjectFieldView* o, int64_t i, int64_t j, int64_t k, float c[8]) const {
     if (!o) {
-      const int64_t idx = index(i, j, k);
-      c[0] = static_cast<float>(scan[idx]);
-      c[1] = static_cast<float>(scan[idx + 1]);
-      c[2] = static_cast<float>(scan[idx + sy]);
-      c[3] = static_cast<float>(scan[idx + sy + 1]);
-      c[4] = static_cast<float>(scan[idx + sz]);
-      c[5] = static_cast<float>(scan[idx + sz + 1]);
-      c[6] = static_cast<float>(scan[idx + sz + sy]);
-      c[7] = static_cast<float>(scan[idx + sz + sy + 1]);
+      organ_corners(i, j, k, c);
       return;
     }
     if (o->kind != FieldKind::Volume) {  // a cell's corners are always inside the scan: no bounds to test

@@ -61,7 +61,7 @@ template <class Real>
 // side, and a cubic stays inside the convex hull of its Bernstein control points. Most surface cells a ray passes
 // without hitting the surface end here, before the extrema are sought.
 template <class Real>
-bool no_crossing(const Cubic<Real>& g, Real len, Real g_end) {
+[[gnu::always_inline]] inline bool no_crossing(const Cubic<Real>& g, Real len, Real g_end) {
   const Real h = len * Real(1.0 / 3.0);
   const Real b1 = g.k0 + g.k1 * h;
   const Real b2 = b1 + (g.k1 + g.k2 * len) * h;
@@ -98,16 +98,13 @@ Real refine_root(const Cubic<Real>& g, Real lo, Real hi, Real glo) {
   return s;
 }
 
-// The ray parameter of the first crossing of the iso-surface inside [t0, t1], if any.
+// The crossing inside [0, len] of a cubic that the rejection tests in intersect_cell could not rule out, as a ray
+// parameter (t0 added), if any: about a third of the surface cells a ray visits get here.
 template <class Real>
-std::optional<Real> intersect_cell(const float c[8], Real iso, const CellRay<Real>& ray, Real t0, Real t1,
-                                   Intersection method) {
-  if (!(t1 > t0)) return std::nullopt;
-  const Cubic<Real> g = cell_cubic(c, iso, ray, t0);
-  const Real len = t1 - t0;
-  const Real g0 = g.k0, g1 = g(len);
+[[gnu::always_inline]] inline std::optional<Real> cell_crossing(const Cubic<Real>& g, Real len, Real g1, Real t0,
+                                                                Intersection method) {
+  const Real g0 = g.k0;
   if (method == Intersection::Linear || method == Intersection::Neubauer) {
-    if ((g0 > 0) == (g1 > 0)) return std::nullopt;  // a double crossing inside the cell is missed by design
     Real lo = 0, hi = len, glo = g0, ghi = g1;
     Real s = lo + (hi - lo) * glo / (glo - ghi);
     if (method == Intersection::Neubauer) {
@@ -128,7 +125,6 @@ std::optional<Real> intersect_cell(const float c[8], Real iso, const CellRay<Rea
   }
   // Exact: split [0, len] at the extrema of the cubic so that each piece is monotonic, then take the first piece
   // whose ends differ in inside-ness. This also finds a surface entered and left within one cell.
-  if (no_crossing(g, len, g1)) return std::nullopt;
   Real cuts[4] = {0, 0, 0, len};
   int n = 1;
   const Real qa = 3 * g.k3, qb = 2 * g.k2, qc = g.k1;
@@ -157,6 +153,31 @@ std::optional<Real> intersect_cell(const float c[8], Real iso, const CellRay<Rea
     gprev = gs;
   }
   return std::nullopt;
+}
+
+// The ray parameter of the first crossing of the iso-surface inside [t0, t1], if any. Inline in the cell-based
+// caster's loops, where a call per surface cell cost about 10 % of a wall frame's instructions.
+template <class Real>
+[[gnu::always_inline]] inline std::optional<Real> intersect_cell(const float c[8], Real iso, const CellRay<Real>& ray,
+                                                                 Real t0, Real t1, Intersection method) {
+  if (!(t1 > t0)) return std::nullopt;
+  const Cubic<Real> g = cell_cubic(c, iso, ray, t0);
+  const Real len = t1 - t0;
+  const Real g1 = g(len);
+  if (method == Intersection::Linear || method == Intersection::Neubauer) {
+    if ((g.k0 > 0) == (g1 > 0)) return std::nullopt;  // a double crossing inside the cell is missed by design
+  } else if (no_crossing(g, len, g1)) {
+    return std::nullopt;
+  }
+  return cell_crossing(g, len, g1, t0, method);
+}
+
+// The same as one call, for the conventional caster's loop (every cell along the ray, for every surface), where
+// inlining it took 6 % more instructions a frame.
+template <class Real>
+[[gnu::noinline]] std::optional<Real> intersect_cell_call(const float c[8], Real iso, const CellRay<Real>& ray, Real t0,
+                                                          Real t1, Intersection method) {
+  return intersect_cell(c, iso, ray, t0, t1, method);
 }
 
 }  // namespace ve
