@@ -402,7 +402,7 @@ struct Engine {
     const int32_t ox = m[0] * n, oy = m[1] * n, oz = m[2] * n;
     if (nact == 1) {
       // The commonest case, one surface in the macro-cell (everywhere in the wall scene): the surface-cell test and
-      // the corners in the loop itself, no per-cell call or bookkeeping (9 % fewer instructions a wall frame than
+      // the corners in the loop itself, no per-cell call or bookkeeping (10 % fewer instructions a wall frame than
       // going through surface_cell); the arithmetic is surface_cell's and the conventional caster's.
       const int si = act[0].index;
       if (p.done & (1u << si)) return false;
