@@ -612,23 +612,29 @@ struct Engine {
         for (int x = rect.x0; x < rect.x1; ++x) cast(x, y, -1, 0);
       return;
     }
-    build_grid(sc);
+    int sub = 0;
     if (R.options.footprint) {
       // Far macro-cells project to a few pixels but hold as many surface cells as near ones: there a local ray per
       // open pixel costs less than projecting every (sub-)cell.
       int surface_cells = 0;
       for (std::size_t w = 0; w < words; ++w) surface_cells += std::popcount(combined[w]);
       const double per_cell = static_cast<double>(open_pixels) / surface_cells;
-      const int sub = per_cell < R.options.footprint_min_pixels_per_cell ? 0
-                      : per_cell < R.options.subcell_min_pixels_per_cell ? 1
-                                                                         : R.options.footprint_subcells;
+      sub = per_cell < R.options.footprint_min_pixels_per_cell ? 0
+            : per_cell < R.options.subcell_min_pixels_per_cell ? 1
+                                                               : R.options.footprint_subcells;
       switch (sub) {
         case 0: break;
-        case 1: cull_to_footprint<1>(m, box, act, nact, sc); break;
-        case 2: cull_to_footprint<2>(m, box, act, nact, sc); break;
-        default: cull_to_footprint<kSubcells>(m, box, act, nact, sc); break;
+        case 1: footprint_rows<1>(m, box, act, nact, sc); break;
+        case 2: footprint_rows<2>(m, box, act, nact, sc); break;
+        default: footprint_rows<kSubcells>(m, box, act, nact, sc); break;
       }
     }
+    if (!R.options.est) {
+      scan_open_spans(sub != 0, mask, sc, cast);
+      return;
+    }
+    build_grid(sc);
+    if (sub != 0) clip_grid_to_footprint(sc);
     ScanOrder order = ScanOrder::LeftToRight;
     const bool est = R.options.est && est_setup(m, box, act, nact, nact == 1 ? ents[0]->one_piece : one_piece(combined, n),
                                                 sc, order);
@@ -740,7 +746,7 @@ struct Engine {
   }
 
   template <int S>
-  void cull_to_footprint(const Int3& m, const IBox& box, const ActiveSurface* act, int nact, Scratch& sc) {
+  void footprint_rows(const Int3& m, const IBox& box, const ActiveSurface* act, int nact, Scratch& sc) {
     const int lx = S * (box.hi[0] - box.lo[0]) + 1, ly = S * (box.hi[1] - box.lo[1]) + 1,
               lz = S * (box.hi[2] - box.lo[2]) + 1;
     const std::size_t points = static_cast<std::size_t>(lx * ly * lz);
@@ -805,6 +811,10 @@ struct Engine {
             }
           }
         }
+  }
+
+  // The entry-face grid cut down to the footprint rows of footprint_rows() (EST scans the grid).
+  static void clip_grid_to_footprint(Scratch& sc) {
     for (int py = 0; py < sc.gh; ++py) {
       uint8_t* row = sc.face.data() + static_cast<std::size_t>(py) * static_cast<std::size_t>(sc.gw);
       const int lo = sc.row_lo[static_cast<std::size_t>(py)], hi = sc.row_hi[static_cast<std::size_t>(py)];
@@ -939,6 +949,37 @@ struct Engine {
     // One pixel of slack on every side: a pixel whose centre is near the cell's projection is treated as inside.
     sc.critical.push_back({r.x0 - 1, r.y0 - 1, r.x1 + 1, r.y1 + 1});
     return true;
+  }
+
+  // Without EST every pixel of the projection is cast, in any order: straight from the raster's spans, cut to the
+  // footprint rows when `footprint`, and only where the tile's open bits say a pixel still needs one of `surfaces`
+  // (a macro-cell's projection mostly lies over pixels finished in front of it), without a face grid.
+  template <class Cast>
+  static void scan_open_spans(bool footprint, uint32_t surfaces, const Scratch& sc, Cast&& cast) {
+    const PixelRect& tile = sc.ray_rect;
+    for (const RowSpans& row : sc.rows) {
+      int lo = sc.gx0, hi = sc.gx0 + sc.gw;
+      if (footprint) {
+        const std::size_t gy = static_cast<std::size_t>(row.y - sc.gy0);
+        lo = sc.gx0 + sc.row_lo[gy];
+        hi = sc.gx0 + sc.row_hi[gy] + 1;
+        if (hi <= lo) continue;
+      }
+      const std::size_t line = static_cast<std::size_t>((row.y - tile.y0) * sc.open_words);
+      for (int k = 0; k < row.count; ++k) {
+        const Span& span = row.spans[k];
+        const int x0 = std::max(span.x_begin, lo) - tile.x0, x1 = std::min(span.x_end, hi) - tile.x0;
+        if (x0 >= x1) continue;
+        for (int w = x0 / 64; w <= (x1 - 1) / 64; ++w) {
+          uint64_t bits = open_word(sc, line + static_cast<std::size_t>(w), surfaces);
+          if (w == x0 / 64) bits &= ~uint64_t{0} << (x0 % 64);
+          if (w == (x1 - 1) / 64 && x1 % 64) bits &= (uint64_t{1} << (x1 % 64)) - 1;
+          // A cast only changes its own pixel's bits, so the word read before the first stays right for the rest.
+          for (; bits; bits &= bits - 1)
+            cast(tile.x0 + 64 * w + std::countr_zero(bits), row.y, static_cast<int>(span.axis), static_cast<int>(span.side));
+        }
+      }
+    }
   }
 
   // Casts the grid's pixels line by line in `order`; with EST a line stops at a blank pixel outside the critical
