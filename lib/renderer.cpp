@@ -53,6 +53,9 @@ struct SurfaceRuntime {
   const ObjectFieldView* field() const { return tree ? &view : nullptr; }
 };
 
+// Four floats in one SSE register (a GCC and Clang vector extension; arithmetic is per lane, in float).
+using Float4 = float __attribute__((vector_size(16)));
+
 struct PixelState {
   float rgb[3];
   float alpha;
@@ -85,7 +88,7 @@ struct alignas(64) Scratch {
   // the same cells, and reading a cell's 4x4x4 neighbourhood costs more than the rest of its shading.
   struct CachedGradients {
     int64_t key;  // cell linear index * 65536 + object, -1 empty
-    float g[8][3];
+    Float4 g[8];  // x, y, z and a zero: the shading's lerps then take all three components at once
   };
   static constexpr std::size_t kGradientCacheSize = 16 * 8 * 8;  // a slot per position modulo 16 x 8 x 8
   std::vector<CachedGradients> gradient_cache;
@@ -302,14 +305,16 @@ struct Engine {
 
   // ---- shading ----
   // The central-difference gradients at the corners of cell c of the surface's field, from the thread's cache.
-  const float (*cached_corner_gradients(const SurfaceRuntime& s, const int32_t c[3]))[3] {
+  const Float4* cached_corner_gradients(const SurfaceRuntime& s, const int32_t c[3]) {
     const int64_t cell = c[0] + int64_t(cells[0]) * (c[1] + int64_t(cells[1]) * c[2]);
     const int64_t key = cell * 65536 + s.object_id;
     // Neighbouring cells within 16 x 8 x 8 map to distinct entries (kGradientCacheSize).
     const std::size_t slot = static_cast<std::size_t>((c[0] & 15) | ((c[1] & 7) << 4) | ((c[2] & 7) << 7));
     Scratch::CachedGradients& e = scratch->gradient_cache[slot];
     if (e.key != key) {
-      sampler.corner_gradients(s.field(), c[0], c[1], c[2], e.g);
+      float g[8][3];
+      sampler.corner_gradients(s.field(), c[0], c[1], c[2], g);
+      for (int k = 0; k < 8; ++k) e.g[k] = Float4{g[k][0], g[k][1], g[k][2], 0.f};
       e.key = key;
     }
     return e.g;
@@ -320,14 +325,13 @@ struct Engine {
   // along a unit world direction), so the world direction itself is never needed.
   void shade(const SurfaceRuntime& s, const int32_t c[3], float fx, float fy, float fz, const float d[3],
              float rgb[3]) {
-    const float (*gc)[3] = cached_corner_gradients(s, c);
-    float g[3];
-    for (int k = 0; k < 3; ++k) {  // trilinear, as seven lerps: x along the four edges, then y, then z
-      const float x00 = gc[0][k] + fx * (gc[1][k] - gc[0][k]), x10 = gc[2][k] + fx * (gc[3][k] - gc[2][k]);
-      const float x01 = gc[4][k] + fx * (gc[5][k] - gc[4][k]), x11 = gc[6][k] + fx * (gc[7][k] - gc[6][k]);
-      const float y0 = x00 + fy * (x10 - x00), y1 = x01 + fy * (x11 - x01);
-      g[k] = y0 + fz * (y1 - y0);
-    }
+    const Float4* gc = cached_corner_gradients(s, c);
+    // Trilinear, as seven lerps of whole gradients: x along the four edges, then y, then z.
+    const Float4 x00 = gc[0] + fx * (gc[1] - gc[0]), x10 = gc[2] + fx * (gc[3] - gc[2]);
+    const Float4 x01 = gc[4] + fx * (gc[5] - gc[4]), x11 = gc[6] + fx * (gc[7] - gc[6]);
+    const Float4 y0 = x00 + fy * (x10 - x00), y1 = x01 + fy * (x11 - x01);
+    const Float4 gv = y0 + fz * (y1 - y0);
+    const float g[3] = {gv[0], gv[1], gv[2]};
     const float* m = F.w2i_f;
     float nw[3];
     for (int b = 0; b < 3; ++b) nw[b] = m[b] * g[0] + m[3 + b] * g[1] + m[6 + b] * g[2];
@@ -399,7 +403,9 @@ struct Engine {
                  const ActiveSurface* act, int nact, const uint64_t* combined) {
     PixelState& p = R.pixels[static_cast<std::size_t>(px)];
     bool any_hit = false;
-    const int32_t ox = m[0] * n, oy = m[1] * n, oz = m[2] * n;
+    // The cell's bit in the macro-cell's masks, stepped along with the walk.
+    const int32_t strides[3] = {1, n, n * n};
+    const int32_t bit0 = (start[0] - m[0] * n) + n * ((start[1] - m[1] * n) + n * (start[2] - m[2] * n));
     if (nact == 1) {
       // The commonest case, one surface in the macro-cell (everywhere in the wall scene): the surface-cell test and
       // the corners in the loop itself, no per-cell call or bookkeeping (10 % fewer instructions a wall frame than
@@ -409,10 +415,8 @@ struct Engine {
       SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(si)];
       const float threshold = s.threshold;
       const Intersection method = R.options.intersection;
-      const int size = n;  // a local, so that the stores of compositing do not make the loop reload it
       auto walk = [&](auto&& corners) {
-        walk_cells(ray, box, start, [&](const int32_t* c, float t_in, float t_out) {
-          const int bit = (c[0] - ox) + size * ((c[1] - oy) + size * (c[2] - oz));
+        walk_cells_indexed(ray, box, start, strides, bit0, [&](const int32_t* c, int32_t bit, float t_in, float t_out) {
           if (!((combined[bit >> 6] >> (bit & 63)) & 1)) return true;
           if (!(t_out > t_in)) return true;
           float cc[8];
@@ -432,8 +436,7 @@ struct Engine {
       return any_hit;
     }
     // The hot loop only tests the union of the surfaces' cell masks; everything else is out of line.
-    walk_cells(ray, box, start, [&](const int32_t* c, float t_in, float t_out) {
-      const int bit = (c[0] - ox) + n * ((c[1] - oy) + n * (c[2] - oz));
+    walk_cells_indexed(ray, box, start, strides, bit0, [&](const int32_t* c, int32_t bit, float t_in, float t_out) {
       if (!((combined[bit >> 6] >> (bit & 63)) & 1)) return true;
       return surface_cell(px, p, ray, c, t_in, t_out, bit, act, nact, any_hit);
     });

@@ -97,31 +97,45 @@ inline bool start_cell(const Ray<Real>& r, const IBox& b, Real t_entry, int entr
   return true;
 }
 
-// Walks the cells of box b from cell c along the ray; visit(cell, t_in, t_out) returns false to stop. The cell's
-// parameter range comes from the planes the walk steps across anyway, computed with exactly the expressions of
-// cell_interval(), so every caster still gets bit-identical bounds for the same cell.
+// Walks the cells of box b from cell c along the ray; visit(cell, index, t_in, t_out) returns false to stop. The
+// cell's parameter range comes from the planes the walk steps across anyway, computed with exactly the expressions
+// of cell_interval(), so every caster still gets bit-identical bounds for the same cell. `index` is the cell's
+// linear index for the given strides, starting at `index0` for c and stepped with the cell, so that a caller
+// looking the cell up in a mask needs no multiplications per cell.
 template <class Real, class Visit>
-inline void walk_cells(const Ray<Real>& r, const IBox& b, int32_t c[3], Visit&& visit) {
+inline void walk_cells_indexed(const Ray<Real>& r, const IBox& b, int32_t c[3], const int32_t stride[3], int32_t index0,
+                               Visit&& visit) {
   constexpr Real kInf = std::numeric_limits<Real>::infinity();
-  int32_t step[3];
+  int32_t step[3], index_step[3];
   Real t_next[3], t_prev[3];
   for (int a = 0; a < 3; ++a) {
     step[a] = r.d[a] > 0 ? 1 : (r.d[a] < 0 ? -1 : 0);
+    index_step[a] = step[a] * stride[a];
     t_next[a] = step[a] ? (Real(c[a] + (step[a] > 0 ? 1 : 0)) - r.e[a]) * r.inv[a] : kInf;
     t_prev[a] = step[a] ? (Real(c[a] + (step[a] > 0 ? 0 : 1)) - r.e[a]) * r.inv[a] : -kInf;
   }
+  int32_t index = index0;
   while (true) {
     const int a = t_next[0] < t_next[1] ? (t_next[0] < t_next[2] ? 0 : 2) : (t_next[1] < t_next[2] ? 1 : 2);
     Real t_in = t_prev[0] > t_prev[1] ? t_prev[0] : t_prev[1];
     if (t_prev[2] > t_in) t_in = t_prev[2];
     if (!(t_in > 0)) t_in = 0;
-    if (!visit(static_cast<const int32_t*>(c), t_in, t_next[a])) return;
+    if (!visit(static_cast<const int32_t*>(c), index, t_in, t_next[a])) return;
     if (!(t_next[a] < kInf)) return;
     c[a] += step[a];
+    index += index_step[a];
     if (c[a] < b.lo[a] || c[a] >= b.hi[a]) return;
     t_prev[a] = t_next[a];
     t_next[a] = (Real(c[a] + (step[a] > 0 ? 1 : 0)) - r.e[a]) * r.inv[a];
   }
+}
+
+// The same walk for callers that need no index: visit(cell, t_in, t_out).
+template <class Real, class Visit>
+inline void walk_cells(const Ray<Real>& r, const IBox& b, int32_t c[3], Visit&& visit) {
+  constexpr int32_t kNoStride[3] = {0, 0, 0};
+  walk_cells_indexed(r, b, c, kNoStride, 0,
+                     [&](const int32_t* cell, int32_t, Real t_in, Real t_out) { return visit(cell, t_in, t_out); });
 }
 
 }  // namespace ve
