@@ -90,8 +90,17 @@ Real refine_root(const Cubic<Real>& g, Real lo, Real hi, Real glo) {
       hi = s;
     }
     const Real slope = (Real(3) * g.k3 * s + Real(2) * g.k2) * s + g.k1;
-    Real next = slope != 0 ? s - gs / slope : Real(0.5) * (lo + hi);
-    if (!(next > lo && next < hi)) next = Real(0.5) * (lo + hi);
+    const Real step = slope != 0 ? gs / slope : Real(0);
+    Real next = s - step;
+    if (slope == 0 || !(next > lo && next < hi)) {
+      next = Real(0.5) * (lo + hi);
+    } else {
+      // Newton's error after this step is about |g'' / (2 g')| step^2: below a quarter of the tolerance, the step
+      // just taken is the last one needed (on most rays the second, where waiting for a step below the tolerance
+      // took a third).
+      const Real curvature = Real(6) * g.k3 * s + Real(2) * g.k2;
+      if (std::abs(curvature) * step * step <= Real(0.5) * tol * std::abs(slope)) return next;
+    }
     if (std::abs(next - s) <= tol || hi - lo <= tol) return next;
     s = next;
   }
