@@ -132,7 +132,17 @@ template <class Real>
     }
     return t0 + std::clamp(s, Real(0), len);
   }
-  // Exact: split [0, len] at the extrema of the cubic so that each piece is monotonic, then take the first piece
+  // Exact. Mostly the cubic is monotonic over the cell, which its Bernstein control points show when they are in
+  // order (the derivative's control points are their differences): then its one crossing is refined at once,
+  // without the square root and divisions of the extrema.
+  {
+    const Real h = len * Real(1.0 / 3.0);
+    const Real b1 = g0 + g.k1 * h;
+    const Real b2 = b1 + (g.k1 + g.k2 * len) * h;
+    const bool rising = g0 <= b1 && b1 <= b2 && b2 <= g1, falling = g0 >= b1 && b1 >= b2 && b2 >= g1;
+    if ((rising || falling) && (g0 > 0) != (g1 > 0)) return t0 + refine_root(g, Real(0), len, g0);
+  }
+  // Otherwise split [0, len] at the extrema of the cubic so that each piece is monotonic, then take the first piece
   // whose ends differ in inside-ness. This also finds a surface entered and left within one cell.
   Real cuts[4] = {0, 0, 0, len};
   int n = 1;
