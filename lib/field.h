@@ -89,7 +89,9 @@ struct FieldSampler {
   }
 
   // The 8 corners of cell (i,j,k) in the order x fastest: c[a + 2b + 4c] at (i+a, j+b, k+c).
-  void corners(const ObjectFieldView* o, int64_t i, int64_t j, int64_t k, float c[8]) const {
+  // Inline in the renderer's loops (a call per surface cell was 6 % of a background frame); artificial fields, with
+  // their bounds tests, go out of line.
+  [[gnu::always_inline]] void corners(const ObjectFieldView* o, int64_t i, int64_t j, int64_t k, float c[8]) const {
     if (!o) {
       organ_corners(i, j, k, c);
       return;
@@ -97,10 +99,22 @@ struct FieldSampler {
     if (o->kind != FieldKind::Volume) {  // a cell's corners are always inside the scan: no bounds to test
       const int64_t idx = index(i, j, k);
       const int64_t offsets[8] = {0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1};
-      for (int n = 0; n < 8; ++n) c[n] = labelled(*o, idx + offsets[n]);
+      if (!labels) {
+        for (int n = 0; n < 8; ++n) c[n] = std::min(static_cast<float>(scan[idx + offsets[n]]), o->floor);
+        return;
+      }
+      // labelled() for the eight, with the lift hoisted: adding 0 leaves a masked object's values as they are.
+      const float lift = o->kind == FieldKind::Lifted ? o->offset : 0.0f;
+      for (int n = 0; n < 8; ++n) {
+        const float v = static_cast<float>(scan[idx + offsets[n]]);
+        c[n] = static_cast<uint32_t>(labels[idx + offsets[n]]) == o->label ? v + lift : std::min(v, o->floor);
+      }
       return;
     }
-    for (int n = 0; n < 8; ++n) c[n] = object(*o, i + (n & 1), j + ((n >> 1) & 1), k + ((n >> 2) & 1));
+    volume_corners(*o, i, j, k, c);
+  }
+  [[gnu::noinline]] void volume_corners(const ObjectFieldView& o, int64_t i, int64_t j, int64_t k, float c[8]) const {
+    for (int n = 0; n < 8; ++n) c[n] = object(o, i + (n & 1), j + ((n >> 1) & 1), k + ((n >> 2) & 1));
   }
 
   // Central differences (one-sided at the volume's border), in index units.
