@@ -671,8 +671,10 @@ struct Engine {
       need |= sc.open_bits[sc.open_plane * static_cast<std::size_t>(1 + std::countr_zero(s)) + at];
     return sc.open_bits[at] & need;
   }
-  // How many pixels of [x0, x1) x [y0, y1) (screen pixels, clipped to the tile) still need one of `surfaces`.
-  static int count_open(const Scratch& sc, int x0, int x1, int y0, int y1, uint32_t surfaces) {
+  // How many pixels of [x0, x1) x [y0, y1) (screen pixels, clipped to the tile) still need one of `surfaces`, or
+  // `enough` once that many are found.
+  static int count_open(const Scratch& sc, int x0, int x1, int y0, int y1, uint32_t surfaces,
+                        int enough = std::numeric_limits<int>::max()) {
     const PixelRect& t = sc.ray_rect;
     x0 = std::max(x0, t.x0) - t.x0;
     x1 = std::min(x1, t.x1) - t.x0;
@@ -687,6 +689,7 @@ struct Engine {
         if (w == w0) bits &= ~uint64_t{0} << (x0 % 64);
         if (w == w1 && x1 % 64) bits &= (uint64_t{1} << (x1 % 64)) - 1;
         count += std::popcount(bits);
+        if (count >= enough) return count;
       }
     return count;
   }
@@ -1132,6 +1135,7 @@ struct Engine {
       if (!active) mask &= ~(1u << si);
     }
     if (!mask) return;
+    if (!open_under_node(cb, mask, sc)) return;
     if (level == 0) {
       macro_cell(c, mask, cursor, rect, sc, open);
       return;
@@ -1160,6 +1164,31 @@ struct Engine {
       }
       if (child_mask) traverse(level - 1, cc, child_mask, child_cursor, planes, rect, sc, open);
     }
+  }
+
+  // Hierarchical occlusion culling: false when no pixel under the node's projection still needs one of `surfaces`
+  // (everything there finished in front of it), so that neither the node's macro-cells nor their projections are
+  // made. In the background scene four in ten macro-cells that reach the raster turned out to lie wholly behind
+  // finished pixels. The bounding rectangle of the projected corners holds the projection of a box in front of the
+  // eye; a node reaching behind the eye plane is kept.
+  bool open_under_node(const CellBox& cb, uint32_t surfaces, const Scratch& sc) const {
+    double x0 = std::numeric_limits<double>::infinity(), y0 = x0, x1 = -x0, y1 = -x0;
+    for (int k = 0; k < 8; ++k) {
+      const double p[3] = {double((k & 1) ? cb.hi[0] : cb.lo[0]), double((k & 2) ? cb.hi[1] : cb.lo[1]),
+                           double((k & 4) ? cb.hi[2] : cb.lo[2])};
+      double q[3];
+      F.proj.to_camera(p, q);
+      if (!(q[2] > 1e-6)) return true;
+      const double sx = F.proj.screen_x(q), sy = F.proj.screen_y(q);
+      x0 = std::min(x0, sx);
+      x1 = std::max(x1, sx);
+      y0 = std::min(y0, sy);
+      y1 = std::max(y1, sy);
+    }
+    // Pixels whose centres fall inside, and one more on every side for rounding.
+    const auto first = [](double v) { return static_cast<int>(std::max(-1e6, std::ceil(v - 0.5))) - 1; };
+    const auto last = [](double v) { return static_cast<int>(std::min(1e6, std::floor(v - 0.5))) + 1; };
+    return count_open(sc, first(x0), last(x1) + 1, first(y0), last(y1) + 1, surfaces, 1) > 0;
   }
 
   void tile_planes(const PixelRect& rect, Plane planes[5]) const {
