@@ -165,15 +165,19 @@ void Renderer::Impl::clear_tile(const PixelRect& rect, FrameImages& out) {
 // Composes the tile's colours over the background; returns its pixels with a hit.
 int64_t Renderer::Impl::finish_tile(const PixelRect& rect, FrameImages& out) {
   const auto& bg = scene.background;
+  const Float4 background{bg[0], bg[1], bg[2], 0.f}, zero{0.f, 0.f, 0.f, 0.f}, one{1.f, 1.f, 1.f, 1.f};
   int64_t hit = 0;
   for (int y = rect.y0; y < rect.y1; ++y)
     for (int x = rect.x0; x < rect.x1; ++x) {
       const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(frame.width) + static_cast<std::size_t>(x);
       const PixelState& p = pixels[i];
-      for (int c = 0; c < 3; ++c) {
-        const float v = p.rgb[c] + (1 - p.alpha) * bg[static_cast<std::size_t>(c)];
-        out.rgb[3 * i + static_cast<std::size_t>(c)] = static_cast<uint8_t>(std::clamp(v, 0.f, 1.f) * 255.f + 0.5f);
-      }
+      // The three channels at once, each as clamp(rgb + (1 - alpha) background) * 255 + 0.5, truncated.
+      const Float4 rgb{p.rgb[0], p.rgb[1], p.rgb[2], 0.f};
+      Float4 v = rgb + (1 - p.alpha) * background;
+      v = v < zero ? zero : v;
+      v = v > one ? one : v;
+      v = v * 255.f + 0.5f;
+      for (int c = 0; c < 3; ++c) out.rgb[3 * i + static_cast<std::size_t>(c)] = static_cast<uint8_t>(v[c]);
       if (out.ids[i] != FrameImages::kNoObject) ++hit;
     }
   return hit;
