@@ -643,8 +643,8 @@ struct Engine {
     build_grid(sc);
     if (sub != 0) clip_grid_to_footprint(sc);
     ScanOrder order = ScanOrder::LeftToRight;
-    const bool est = R.options.est && est_setup(m, box, act, nact, nact == 1 ? ents[0]->one_piece : one_piece(combined, n),
-                                                sc, order);
+    // EST asked for; est_setup decides whether this macro-cell may use it.
+    const bool est = est_setup(m, box, act, nact, nact == 1 ? ents[0]->one_piece : one_piece(combined, n), sc, order);
     scan_grid(est, order, sc, cast);
   }
 
@@ -675,6 +675,13 @@ struct Engine {
       need |= sc.open_bits[sc.open_plane * static_cast<std::size_t>(1 + std::countr_zero(s)) + at];
     return sc.open_bits[at] & need;
   }
+  // The bits of row word w that lie in [x0, x1) (tile columns, x0 < x1).
+  static uint64_t word_range(int w, int x0, int x1) {
+    uint64_t bits = ~uint64_t{0};
+    if (w == x0 / 64) bits &= ~uint64_t{0} << (x0 % 64);
+    if (w == (x1 - 1) / 64 && x1 % 64) bits &= (uint64_t{1} << (x1 % 64)) - 1;
+    return bits;
+  }
   // How many pixels of [x0, x1) x [y0, y1) (screen pixels, clipped to the tile) still need one of `surfaces`, or
   // `enough` once that many are found.
   static int count_open(const Scratch& sc, int x0, int x1, int y0, int y1, uint32_t surfaces,
@@ -689,9 +696,7 @@ struct Engine {
     int count = 0;
     for (int y = y0; y < y1; ++y)
       for (int w = w0; w <= w1; ++w) {
-        uint64_t bits = open_word(sc, static_cast<std::size_t>(y * sc.open_words + w), surfaces);
-        if (w == w0) bits &= ~uint64_t{0} << (x0 % 64);
-        if (w == w1 && x1 % 64) bits &= (uint64_t{1} << (x1 % 64)) - 1;
+        const uint64_t bits = open_word(sc, static_cast<std::size_t>(y * sc.open_words + w), surfaces) & word_range(w, x0, x1);
         count += std::popcount(bits);
         if (count >= enough) return count;
       }
@@ -981,9 +986,7 @@ struct Engine {
         const int x0 = std::max(span.x_begin, lo) - tile.x0, x1 = std::min(span.x_end, hi) - tile.x0;
         if (x0 >= x1) continue;
         for (int w = x0 / 64; w <= (x1 - 1) / 64; ++w) {
-          uint64_t bits = open_word(sc, line + static_cast<std::size_t>(w), surfaces);
-          if (w == x0 / 64) bits &= ~uint64_t{0} << (x0 % 64);
-          if (w == (x1 - 1) / 64 && x1 % 64) bits &= (uint64_t{1} << (x1 % 64)) - 1;
+          uint64_t bits = open_word(sc, line + static_cast<std::size_t>(w), surfaces) & word_range(w, x0, x1);
           // A cast only changes its own pixel's bits, so the word read before the first stays right for the rest.
           for (; bits; bits &= bits - 1)
             cast(tile.x0 + 64 * w + std::countr_zero(bits), row.y, static_cast<int>(span.axis), static_cast<int>(span.side));
