@@ -66,11 +66,11 @@ struct PixelState {
 // One per render thread, on cache lines of its own: the counters below change with every local ray.
 struct alignas(64) Scratch {
   std::vector<RowSpans> rows;
-  // EST bookkeeping over one macro-cell's pixel rectangle (clipped to the tile).
-  std::vector<uint8_t> face;    // entry face code (axis * 2 + side) + 1, 0 outside the projection
-  std::vector<uint8_t> status;  // PixelVisit
-  std::vector<int> queue;
-  std::vector<int> skipped;  // grid pixels EST skipped in the macro-cell at hand
+  // EST bookkeeping over one macro-cell's rows (grid rows of grid_bounds(), tile columns in open_words words a row,
+  // laid out like open_bits): the pixels whose local ray hit the macro-cell, and those EST skipped.
+  std::vector<uint64_t> est_hit, est_skipped;
+  std::vector<uint64_t> column_hit, column_stopped;  // per tile column, for the column orders
+  std::vector<int> row_of;  // grid row -> index into rows, -1 where the projection has no pixel
   struct Rect {
     double x0, y0, x1, y1;
   };
@@ -636,16 +636,13 @@ struct Engine {
         default: footprint_rows<kSubcells>(m, box, act, nact, sc); break;
       }
     }
-    if (!R.options.est) {
-      scan_open_spans(sub != 0, mask, sc, cast);
-      return;
-    }
-    build_grid(sc);
-    if (sub != 0) clip_grid_to_footprint(sc);
     ScanOrder order = ScanOrder::LeftToRight;
     // EST asked for; est_setup decides whether this macro-cell may use it.
-    const bool est = est_setup(m, box, act, nact, nact == 1 ? ents[0]->one_piece : one_piece(combined, n), sc, order);
-    scan_grid(est, order, sc, cast);
+    if (R.options.est &&
+        est_setup(m, box, act, nact, nact == 1 ? ents[0]->one_piece : one_piece(combined, n), sub != 0, sc, order))
+      scan_est(order, sub != 0, mask, sc, cast);
+    else
+      scan_open_spans(sub != 0, mask, sc, cast);
   }
 
   // ---- the tile's open pixels, per surface ----
@@ -724,17 +721,6 @@ struct Engine {
     sc.gy0 = sc.rows.front().y;
     sc.gw = gx1 - gx0;
     sc.gh = sc.rows.back().y + 1 - sc.gy0;
-  }
-
-  // The projection as a grid of entry-face codes over grid_bounds().
-  static void build_grid(Scratch& sc) {
-    const std::size_t cells_needed = static_cast<std::size_t>(sc.gw) * static_cast<std::size_t>(sc.gh);
-    sc.face.assign(cells_needed, 0);
-    for (const RowSpans& row : sc.rows)
-      for (int k = 0; k < row.count; ++k)
-        for (int x = row.spans[k].x_begin; x < row.spans[k].x_end; ++x)
-          sc.face[static_cast<std::size_t>((row.y - sc.gy0) * sc.gw + (x - sc.gx0))] =
-              static_cast<uint8_t>(row.spans[k].axis * 2 + row.spans[k].side + 1);
   }
 
   // A local ray can only hit the surface where the trilinear interpolant straddles the threshold, so pixels outside
@@ -828,30 +814,21 @@ struct Engine {
         }
   }
 
-  // The entry-face grid cut down to the footprint rows of footprint_rows() (EST scans the grid).
-  static void clip_grid_to_footprint(Scratch& sc) {
-    for (int py = 0; py < sc.gh; ++py) {
-      uint8_t* row = sc.face.data() + static_cast<std::size_t>(py) * static_cast<std::size_t>(sc.gw);
-      const int lo = sc.row_lo[static_cast<std::size_t>(py)], hi = sc.row_hi[static_cast<std::size_t>(py)];
-      if (hi < lo) {
-        std::fill(row, row + sc.gw, uint8_t{0});
-        continue;
-      }
-      std::fill(row, row + lo, uint8_t{0});
-      std::fill(row + hi + 1, row + sc.gw, uint8_t{0});
-    }
-  }
-
   // ---- early scan line termination (section 5.2; criteria in est.h) ----
   // Decides the scan order and the critical region of a macro-cell; false when EST must not be used in it.
-  bool est_setup(const Int3& m, const IBox& box, const ActiveSurface* act, int nact, bool one_piece, Scratch& sc,
-                 ScanOrder& order) {
+  bool est_setup(const Int3& m, const IBox& box, const ActiveSurface* act, int nact, bool one_piece, bool footprint,
+                 Scratch& sc, ScanOrder& order) {
     const EstParameters prm;
     sc.critical.clear();
     int64_t surface_cells = 0;
     for (int i = 0; i < nact; ++i)
       for (int wi = 0; wi < R.words_per_cell; ++wi) surface_cells += std::popcount(act[i].bits[wi]);
-    const auto pixels = std::count_if(sc.face.begin(), sc.face.end(), [](uint8_t f) { return f != 0; });
+    int64_t pixels = 0;
+    for (const RowSpans& row : sc.rows) {
+      int lo, hi;
+      if (!row_limits(sc, row, footprint, lo, hi)) continue;
+      for (int k = 0; k < row.count; ++k) pixels += std::max(0, std::min(row.spans[k].x_end, hi) - std::max(row.spans[k].x_begin, lo));
+    }
     if (static_cast<double>(pixels) < prm.min_pixels_per_cell * static_cast<double>(surface_cells)) return false;
     if (!one_piece) return false;  // several sheets
     double sum[3] = {0, 0, 0};
@@ -966,50 +943,71 @@ struct Engine {
     return true;
   }
 
-  // Without EST every pixel of the projection is cast, in any order: straight from the raster's spans, cut to the
-  // footprint rows when `footprint`, and only where the tile's open bits say a pixel still needs one of `surfaces`
-  // (a macro-cell's projection mostly lies over pixels finished in front of it), without a face grid.
-  template <class Cast>
-  static void scan_open_spans(bool footprint, uint32_t surfaces, const Scratch& sc, Cast&& cast) {
+  // The columns [lo, hi) (screen pixels) of `row` that the footprint rows of footprint_rows() leave (the grid's
+  // columns without a footprint); false when none.
+  static bool row_limits(const Scratch& sc, const RowSpans& row, bool footprint, int& lo, int& hi) {
+    lo = sc.gx0;
+    hi = sc.gx0 + sc.gw;
+    if (footprint) {
+      const std::size_t gy = static_cast<std::size_t>(row.y - sc.gy0);
+      lo = sc.gx0 + sc.row_lo[gy];
+      hi = sc.gx0 + sc.row_hi[gy] + 1;
+    }
+    return lo < hi;
+  }
+
+  // Calls f(span, w, bits) for each word w of the tile's row `row` holding pixels of a span (cut to the footprint
+  // rows when `footprint`) that still need one of `surfaces`, as bits of tile columns; spans and words from the
+  // right when `reverse`. A cast only changes its own pixel's bits, so a word read before its first cast stays
+  // right for the rest.
+  template <class F>
+  static void open_words_of_row(const Scratch& sc, const RowSpans& row, bool footprint, uint32_t surfaces, bool reverse,
+                                F&& f) {
+    int lo, hi;
+    if (!row_limits(sc, row, footprint, lo, hi)) return;
     const PixelRect& tile = sc.ray_rect;
-    for (const RowSpans& row : sc.rows) {
-      int lo = sc.gx0, hi = sc.gx0 + sc.gw;
-      if (footprint) {
-        const std::size_t gy = static_cast<std::size_t>(row.y - sc.gy0);
-        lo = sc.gx0 + sc.row_lo[gy];
-        hi = sc.gx0 + sc.row_hi[gy] + 1;
-        if (hi <= lo) continue;
-      }
-      const std::size_t line = static_cast<std::size_t>((row.y - tile.y0) * sc.open_words);
-      for (int k = 0; k < row.count; ++k) {
-        const Span& span = row.spans[k];
-        const int x0 = std::max(span.x_begin, lo) - tile.x0, x1 = std::min(span.x_end, hi) - tile.x0;
-        if (x0 >= x1) continue;
-        for (int w = x0 / 64; w <= (x1 - 1) / 64; ++w) {
-          uint64_t bits = open_word(sc, line + static_cast<std::size_t>(w), surfaces) & word_range(w, x0, x1);
-          // A cast only changes its own pixel's bits, so the word read before the first stays right for the rest.
-          for (; bits; bits &= bits - 1)
-            cast(tile.x0 + 64 * w + std::countr_zero(bits), row.y, static_cast<int>(span.axis), static_cast<int>(span.side));
-        }
+    const std::size_t line = static_cast<std::size_t>((row.y - tile.y0) * sc.open_words);
+    for (int kk = 0; kk < row.count; ++kk) {
+      const Span& span = row.spans[reverse ? row.count - 1 - kk : kk];
+      const int x0 = std::max(span.x_begin, lo) - tile.x0, x1 = std::min(span.x_end, hi) - tile.x0;
+      if (x0 >= x1) continue;
+      const int w0 = x0 / 64, w1 = (x1 - 1) / 64;
+      for (int i = 0; i <= w1 - w0; ++i) {
+        const int w = reverse ? w1 - i : w0 + i;
+        if (const uint64_t bits = open_word(sc, line + static_cast<std::size_t>(w), surfaces) & word_range(w, x0, x1))
+          f(span, w, bits);
       }
     }
   }
 
-  // Casts the grid's pixels line by line in `order`; with EST a line stops at a blank pixel outside the critical
-  // region once it has had a hit, and hole recovery then revisits skipped pixels next to hits.
+  // Without EST every pixel of the projection is cast, in any order: straight from the raster's spans, cut to the
+  // footprint rows when `footprint`, and only where the tile's open bits say a pixel still needs one of `surfaces`
+  // (a macro-cell's projection mostly lies over pixels finished in front of it).
   template <class Cast>
-  void scan_grid(bool est, ScanOrder order, Scratch& sc, Cast&& cast) {
-    const int gx0 = sc.gx0, gy0 = sc.gy0, gw = sc.gw, gh = sc.gh;
-    if (!est) {  // every pixel of the projection, in any order: nothing to remember
-      for (int gyl = 0; gyl < gh; ++gyl) {
-        const uint8_t* row = &sc.face[static_cast<std::size_t>(gyl * gw)];
-        for (int gxl = 0; gxl < gw; ++gxl)
-          if (const uint8_t f = row[gxl]) cast(gx0 + gxl, gy0 + gyl, (f - 1) / 2, (f - 1) % 2);
-      }
-      return;
+  static void scan_open_spans(bool footprint, uint32_t surfaces, const Scratch& sc, Cast&& cast) {
+    for (const RowSpans& row : sc.rows)
+      open_words_of_row(sc, row, footprint, surfaces, false, [&](const Span& span, int w, uint64_t bits) {
+        for (; bits; bits &= bits - 1)
+          cast(sc.ray_rect.x0 + 64 * w + std::countr_zero(bits), row.y, static_cast<int>(span.axis), static_cast<int>(span.side));
+      });
+  }
+
+  // EST's scan (section 5.2): the projection's open pixels line by line in `order`; a line stops at a blank pixel
+  // outside the critical region once it has had a hit, and hole recovery then revisits skipped pixels next to hits.
+  // Pixels no surface needs any more are neither cast nor counted: they cannot hit, so they neither start a line's
+  // hits nor stop it. Since a cast changes only its own pixel, lines may be interleaved: the column orders run row
+  // by row with one hit and one stop bit per column, so every order reads the raster's spans and the open bits
+  // word by word, as scan_open_spans() does, instead of a per-macro-cell grid.
+  template <class Cast>
+  void scan_est(ScanOrder order, bool footprint, uint32_t surfaces, Scratch& sc, Cast&& cast) {
+    const PixelRect& tile = sc.ray_rect;
+    const int words = sc.open_words;
+    const std::size_t grid_words = static_cast<std::size_t>(sc.gh) * static_cast<std::size_t>(words);
+    const bool record = R.options.hole_fill, after_hit = R.options.est_after_hit;
+    if (record) {
+      sc.est_hit.assign(grid_words, 0);
+      sc.est_skipped.assign(grid_words, 0);
     }
-    sc.status.assign(static_cast<std::size_t>(gw) * static_cast<std::size_t>(gh), 0);
-    sc.skipped.clear();
     const bool rows = order == ScanOrder::LeftToRight || order == ScanOrder::RightToLeft;
     const bool forward = order == ScanOrder::LeftToRight || order == ScanOrder::TopToBottom;
     // A line may stop at pixel (x, y) only when no critical cell's projection lies on the rest of the line: the part
@@ -1024,81 +1022,102 @@ struct Engine {
       }
       return false;
     };
-    enum : uint8_t { kUnseen = 0, kHit, kSkipped, kDone };
     // A line stops at a blank pixel with no critical cell ahead once it has had a hit: blanks before the first hit
     // are where the line enters the projection beside the sheet, not past it.
-    bool any_hit = false;
-    const int lines = rows ? gh : gw, len = rows ? gw : gh;
-    // Along a line: grid index, x and y step together; the skipped rest of a line is only recorded for recovery.
-    const int along = (rows ? 1 : gw) * (forward ? 1 : -1);
-    const int dx = rows ? (forward ? 1 : -1) : 0, dy = rows ? 0 : (forward ? 1 : -1);
-    const bool record = R.options.hole_fill;
-    for (int l = 0; l < lines; ++l) {
-      const int first = forward ? 0 : len - 1;
-      int x = gx0 + (rows ? first : l), y = gy0 + (rows ? l : first);
-      int gi = (y - gy0) * gw + (x - gx0);
-      bool line_hit = false;
-      int k = 0;
-      for (; k < len; ++k, gi += along, x += dx, y += dy) {
-        const uint8_t f = sc.face[static_cast<std::size_t>(gi)];
-        if (!f) continue;
-        const Visit v = cast(x, y, (f - 1) / 2, (f - 1) % 2);
-        if (v == Visit::Hit) {  // recovery reads hits and skipped pixels only
-          sc.status[static_cast<std::size_t>(gi)] = kHit;
-          line_hit = any_hit = true;
-        } else if (v == Visit::Blank && (line_hit || !R.options.est_after_hit) && !critical_ahead(x, y)) {
-          ++k;
-          gi += along;
-          break;
-        }
-      }
-      if (record)
-        for (; k < len; ++k, gi += along)
-          if (sc.face[static_cast<std::size_t>(gi)]) {
-            sc.status[static_cast<std::size_t>(gi)] = kSkipped;
-            sc.skipped.push_back(gi);
+    bool any_hit = false, any_skipped = false;
+    auto grid_word = [&](int y, int w) { return static_cast<std::size_t>((y - sc.gy0) * words + w); };
+    auto skip = [&](int y, int w, uint64_t bits) {
+      if (!record || !bits) return;
+      sc.est_skipped[grid_word(y, w)] |= bits;
+      any_skipped = true;
+    };
+    if (rows) {
+      for (const RowSpans& row : sc.rows) {
+        bool line_hit = false, stopped = false;
+        open_words_of_row(sc, row, footprint, surfaces, !forward, [&](const Span& span, int w, uint64_t bits) {
+          while (bits && !stopped) {
+            const int b = forward ? std::countr_zero(bits) : 63 - std::countl_zero(bits);
+            const uint64_t bit = uint64_t{1} << b;
+            bits &= ~bit;
+            const int x = tile.x0 + 64 * w + b;
+            const Visit v = cast(x, row.y, static_cast<int>(span.axis), static_cast<int>(span.side));
+            if (v == Visit::Hit) {
+              if (record) sc.est_hit[grid_word(row.y, w)] |= bit;
+              line_hit = any_hit = true;
+            } else if (v == Visit::Blank && (line_hit || !after_hit) && !critical_ahead(x, row.y)) {
+              stopped = true;
+            }
           }
-    }
-    if (!R.options.hole_fill || sc.skipped.empty()) return;
-    // Hole recovery: a pixel EST skipped next to one that hit this macro-cell may hide a hit of its own. Casting
-    // such pixels and growing from every recovered hit finds each missed region connected to a hit. The search
-    // starts from the skipped pixels, which are few, rather than from the hits, which are most of the projection.
-    auto recover = [&](int gi) {
-      ++sc.holes_detected;
-      const std::size_t ni = static_cast<std::size_t>(gi);
-      const uint8_t f = sc.face[ni];
-      const Visit v = cast(gx0 + gi % gw, gy0 + gi / gw, (f - 1) / 2, (f - 1) % 2);
-      sc.status[ni] = v == Visit::Hit ? kHit : kDone;
-      if (v == Visit::Hit) {
-        ++sc.holes_filled;
-        sc.queue.push_back(gi);
+          skip(row.y, w, bits);  // the rest of the line
+        });
       }
-    };
-    // Calls f(neighbour) for the 8 neighbours of grid pixel gi inside the grid until f returns true.
-    auto any_neighbour = [&](int gi, auto&& f) {
-      const int gxl = gi % gw, gyl = gi / gw;
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx) {
-          const int nx = gxl + dx, ny = gyl + dy;
-          if (nx >= 0 && ny >= 0 && nx < gw && ny < gh && f(ny * gw + nx)) return true;
-        }
-      return false;
-    };
-    auto status_of = [&](int gi) { return sc.status[static_cast<std::size_t>(gi)]; };
-    sc.queue.clear();
-    if (any_hit) {
-      for (int gi : sc.skipped)
-        if (status_of(gi) == kSkipped && any_neighbour(gi, [&](int ni) { return status_of(ni) == kHit; })) recover(gi);
-    } else if (!R.options.est_after_hit) {
-      // Under the first-blank rule a macro-cell without a single hit may have stopped every line before its sheet:
-      // nothing to grow from, so its skipped pixels are all cast.
-      for (int gi : sc.skipped) recover(gi);
+    } else {
+      sc.column_hit.assign(static_cast<std::size_t>(words), 0);
+      sc.column_stopped.assign(static_cast<std::size_t>(words), 0);
+      for (std::size_t ri = 0; ri < sc.rows.size(); ++ri) {
+        const RowSpans& row = sc.rows[forward ? ri : sc.rows.size() - 1 - ri];
+        open_words_of_row(sc, row, footprint, surfaces, false, [&](const Span& span, int w, uint64_t bits) {
+          uint64_t& stopped = sc.column_stopped[static_cast<std::size_t>(w)];
+          uint64_t& column_hit = sc.column_hit[static_cast<std::size_t>(w)];
+          skip(row.y, w, bits & stopped);
+          for (bits &= ~stopped; bits; bits &= bits - 1) {
+            const int b = std::countr_zero(bits);
+            const uint64_t bit = uint64_t{1} << b;
+            const int x = tile.x0 + 64 * w + b;
+            const Visit v = cast(x, row.y, static_cast<int>(span.axis), static_cast<int>(span.side));
+            if (v == Visit::Hit) {
+              if (record) sc.est_hit[grid_word(row.y, w)] |= bit;
+              column_hit |= bit;
+              any_hit = true;
+            } else if (v == Visit::Blank && ((column_hit & bit) || !after_hit) && !critical_ahead(x, row.y)) {
+              stopped |= bit;
+            }
+          }
+        });
+      }
     }
-    for (std::size_t qi = 0; qi < sc.queue.size(); ++qi)
-      any_neighbour(sc.queue[qi], [&](int ni) {
-        if (status_of(ni) == kSkipped) recover(ni);
-        return false;
-      });
+    if (!record || !any_skipped) return;
+    // Hole recovery: a pixel EST skipped next to one that hit this macro-cell may hide a hit of its own. Casting
+    // such pixels, and again those next to every recovered hit until no new hit appears, finds each missed region
+    // connected to a hit. Under the first-blank rule a macro-cell without a single hit may have stopped every line
+    // before its sheet: nothing to grow from, so its skipped pixels are all cast.
+    if (!any_hit && after_hit) return;
+    sc.row_of.assign(static_cast<std::size_t>(sc.gh), -1);
+    for (std::size_t ri = 0; ri < sc.rows.size(); ++ri) sc.row_of[static_cast<std::size_t>(sc.rows[ri].y - sc.gy0)] = static_cast<int>(ri);
+    auto recover = [&](int gy, int w, uint64_t bit) {
+      ++sc.holes_detected;
+      const std::size_t at = static_cast<std::size_t>(gy * words + w);
+      sc.est_skipped[at] &= ~bit;
+      const RowSpans& row = sc.rows[static_cast<std::size_t>(sc.row_of[static_cast<std::size_t>(gy)])];
+      const int x = tile.x0 + 64 * w + std::countr_zero(bit);
+      int k = 0;
+      while (k + 1 < row.count && x >= row.spans[k].x_end) ++k;
+      if (cast(x, row.y, static_cast<int>(row.spans[k].axis), static_cast<int>(row.spans[k].side)) != Visit::Hit) return false;
+      ++sc.holes_filled;
+      sc.est_hit[at] |= bit;
+      return true;
+    };
+    const bool everything = !any_hit;
+    for (bool grew = true; grew;) {
+      grew = false;
+      for (int gy = 0; gy < sc.gh; ++gy)
+        for (int w = 0; w < words; ++w) {
+          const uint64_t skipped = sc.est_skipped[static_cast<std::size_t>(gy * words + w)];
+          if (!skipped) continue;
+          uint64_t near = ~uint64_t{0};
+          if (!everything) {  // the 8-neighbourhood of the hits
+            near = 0;
+            for (int r = std::max(0, gy - 1); r <= std::min(sc.gh - 1, gy + 1); ++r) {
+              const std::size_t at = static_cast<std::size_t>(r * words + w);
+              const uint64_t h = sc.est_hit[at];
+              near |= h | (h << 1) | (h >> 1);
+              if (w > 0) near |= sc.est_hit[at - 1] >> 63;
+              if (w + 1 < words) near |= sc.est_hit[at + 1] << 63;
+            }
+          }
+          for (uint64_t c = skipped & near; c; c &= c - 1) grew |= recover(gy, w, c & (~c + 1));
+        }
+    }
   }
 
   // ---- octree traversal per tile, front to back, culled by the tile's frustum (section 5) ----

@@ -55,6 +55,8 @@ struct FrameStats {
   double local_rays_per_pixel = 0;
   int64_t macro_cells_rasterized = 0;
   int64_t pixels_hit = 0;
+  // EST's hole recovery: skipped pixels that still needed a surface and were cast again (next to a hit of their
+  // macro-cell), and those of them that hit.
   int64_t holes_detected = 0, holes_filled = 0;
 };
 

@@ -254,39 +254,62 @@ TEST_F(TubeScene, SemiTransparentSurfacesInFrontOfAnOpaqueOne) {
   }
 }
 
-// The same on random cameras around the tube phantom, where grazing views of its wall leave holes.
+// The same on random cameras around the tube phantom, where grazing views of its wall leave holes: with 16-pixel
+// tiles, with one 96-pixel tile (rows of two bit words, a word boundary inside the image), and under the paper's
+// first-blank rule, which stops lines before their first hit and so recovers whole macro-cells.
 TEST_F(TubeScene, EarlyScanLineTerminationHolesAreRecovered) {
-  std::mt19937 rng(11);
-  std::uniform_real_distribution<double> u(0, 1);
-  int64_t total = 0, wrong_recovered = 0, wrong_unrecovered = 0, holes_filled = 0;
-  for (int i = 0; i < 40; ++i) {
-    CameraFrame c;
-    c.eye = i % 2 ? Vec3{u(rng) * 47, u(rng) * 47, u(rng) * 47}
-                  : Vec3{-30 + 100 * u(rng), -30 + 100 * u(rng), -30 + 100 * u(rng)};
-    c.look_at = {10 + 27 * u(rng), 10 + 27 * u(rng), 10 + 27 * u(rng)};
-    c.up = {u(rng) - 0.5, u(rng) - 0.5, 1};
-    c.fov_deg = 30 + 60 * u(rng);
-    const Scene s = one_surface(-900 + 800 * u(rng));
-    RenderOptions o;
-    const auto off = render(v_, nullptr, t_, s, c, Method::Cell, Intersection::Exact, 96, nullptr, o);
-    o.est = true;
-    o.hole_fill = true;
-    FrameStats st;
-    const auto est = render(v_, nullptr, t_, s, c, Method::Cell, Intersection::Exact, 96, &st, o);
-    o.hole_fill = false;
-    const auto bare = render(v_, nullptr, t_, s, c, Method::Cell, Intersection::Exact, 96, nullptr, o);
-    const Agreement a = compare(est, off, 1e-4, 1), b = compare(bare, off, 1e-4, 1);
-    total += a.pixels;
-    wrong_recovered += std::max(a.depth_mismatch, a.id_mismatch);
-    wrong_unrecovered += std::max(b.depth_mismatch, b.id_mismatch);
-    holes_filled += st.holes_filled;
+  struct Setting {
+    int tile;
+    bool after_hit;
+  };
+  for (const Setting setting : {Setting{16, true}, Setting{96, true}, Setting{96, false}}) {
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<double> u(0, 1);
+    int64_t total = 0, wrong_recovered = 0, wrong_unrecovered = 0, holes_filled = 0;
+    auto render_tiled = [&](const Scene& s, const CameraFrame& c, const RenderOptions& base, FrameStats* st) {
+      RenderOptions o = base;
+      o.threads = 2;
+      o.tile_size = setting.tile;
+      o.est_after_hit = setting.after_hit;
+      Renderer r(v_, nullptr, t_, s, o);
+      FrameImages img;
+      img.width = img.height = 96;
+      const FrameStats fs = r.render(c, img);
+      if (st) *st = fs;
+      return img;
+    };
+    for (int i = 0; i < 40; ++i) {
+      CameraFrame c;
+      c.eye = i % 2 ? Vec3{u(rng) * 47, u(rng) * 47, u(rng) * 47}
+                    : Vec3{-30 + 100 * u(rng), -30 + 100 * u(rng), -30 + 100 * u(rng)};
+      c.look_at = {10 + 27 * u(rng), 10 + 27 * u(rng), 10 + 27 * u(rng)};
+      c.up = {u(rng) - 0.5, u(rng) - 0.5, 1};
+      c.fov_deg = 30 + 60 * u(rng);
+      const Scene s = one_surface(-900 + 800 * u(rng));
+      RenderOptions o;
+      const auto off = render_tiled(s, c, o, nullptr);
+      o.est = true;
+      o.hole_fill = true;
+      FrameStats st;
+      const auto est = render_tiled(s, c, o, &st);
+      o.hole_fill = false;
+      const auto bare = render_tiled(s, c, o, nullptr);
+      const Agreement a = compare(est, off, 1e-4, 1), b = compare(bare, off, 1e-4, 1);
+      total += a.pixels;
+      wrong_recovered += std::max(a.depth_mismatch, a.id_mismatch);
+      wrong_unrecovered += std::max(b.depth_mismatch, b.id_mismatch);
+      holes_filled += st.holes_filled;
+      EXPECT_GE(st.holes_detected, st.holes_filled);
+    }
+    std::printf("tube, 40 random cameras, %d-pixel tiles, %s rule: wrong pixels %lld without recovery, %lld with "
+                "(%lld holes filled) of %lld\n",
+                setting.tile, setting.after_hit ? "after-hit" : "first-blank", static_cast<long long>(wrong_unrecovered),
+                static_cast<long long>(wrong_recovered), static_cast<long long>(holes_filled),
+                static_cast<long long>(total));
+    EXPECT_GT(wrong_unrecovered, 0) << "no camera made EST fail: the test shows nothing";
+    EXPECT_GT(holes_filled, 0);
+    EXPECT_LT(wrong_recovered * 10, wrong_unrecovered);
   }
-  std::printf("tube, 40 random cameras: wrong pixels %lld without recovery, %lld with (%lld holes filled) of %lld\n",
-              static_cast<long long>(wrong_unrecovered), static_cast<long long>(wrong_recovered),
-              static_cast<long long>(holes_filled), static_cast<long long>(total));
-  EXPECT_GT(wrong_unrecovered, 0) << "no camera made EST fail: the test shows nothing";
-  EXPECT_GT(holes_filled, 0);
-  EXPECT_LT(wrong_recovered * 10, wrong_unrecovered);
 }
 
 // World geometry end to end: a sphere sampled on an oblique, anisotropic grid whose direction matrix flips an axis
