@@ -1025,15 +1025,17 @@ struct Engine {
     // A line stops at a blank pixel with no critical cell ahead once it has had a hit: blanks before the first hit
     // are where the line enters the projection beside the sheet, not past it.
     bool any_hit = false, any_skipped = false;
-    auto grid_word = [&](int y, int w) { return static_cast<std::size_t>((y - sc.gy0) * words + w); };
-    auto skip = [&](int y, int w, uint64_t bits) {
+    // The row's words in est_hit and est_skipped (unused without recovery).
+    auto grid_row = [&](int y) { return record ? static_cast<std::size_t>((y - sc.gy0) * words) : 0; };
+    auto skip = [&](std::size_t at, uint64_t bits) {
       if (!record || !bits) return;
-      sc.est_skipped[grid_word(y, w)] |= bits;
+      sc.est_skipped[at] |= bits;
       any_skipped = true;
     };
     if (rows) {
       for (const RowSpans& row : sc.rows) {
         bool line_hit = false, stopped = false;
+        const std::size_t at = grid_row(row.y);
         open_words_of_row(sc, row, footprint, surfaces, !forward, [&](const Span& span, int w, uint64_t bits) {
           while (bits && !stopped) {
             const int b = forward ? std::countr_zero(bits) : 63 - std::countl_zero(bits);
@@ -1042,13 +1044,13 @@ struct Engine {
             const int x = tile.x0 + 64 * w + b;
             const Visit v = cast(x, row.y, static_cast<int>(span.axis), static_cast<int>(span.side));
             if (v == Visit::Hit) {
-              if (record) sc.est_hit[grid_word(row.y, w)] |= bit;
+              if (record) sc.est_hit[at + static_cast<std::size_t>(w)] |= bit;
               line_hit = any_hit = true;
             } else if (v == Visit::Blank && (line_hit || !after_hit) && !critical_ahead(x, row.y)) {
               stopped = true;
             }
           }
-          skip(row.y, w, bits);  // the rest of the line
+          skip(at + static_cast<std::size_t>(w), bits);  // the rest of the line
         });
       }
     } else {
@@ -1056,17 +1058,18 @@ struct Engine {
       sc.column_stopped.assign(static_cast<std::size_t>(words), 0);
       for (std::size_t ri = 0; ri < sc.rows.size(); ++ri) {
         const RowSpans& row = sc.rows[forward ? ri : sc.rows.size() - 1 - ri];
+        const std::size_t at = grid_row(row.y);
         open_words_of_row(sc, row, footprint, surfaces, false, [&](const Span& span, int w, uint64_t bits) {
           uint64_t& stopped = sc.column_stopped[static_cast<std::size_t>(w)];
           uint64_t& column_hit = sc.column_hit[static_cast<std::size_t>(w)];
-          skip(row.y, w, bits & stopped);
+          skip(at + static_cast<std::size_t>(w), bits & stopped);
           for (bits &= ~stopped; bits; bits &= bits - 1) {
             const int b = std::countr_zero(bits);
             const uint64_t bit = uint64_t{1} << b;
             const int x = tile.x0 + 64 * w + b;
             const Visit v = cast(x, row.y, static_cast<int>(span.axis), static_cast<int>(span.side));
             if (v == Visit::Hit) {
-              if (record) sc.est_hit[grid_word(row.y, w)] |= bit;
+              if (record) sc.est_hit[at + static_cast<std::size_t>(w)] |= bit;
               column_hit |= bit;
               any_hit = true;
             } else if (v == Visit::Blank && ((column_hit & bit) || !after_hit) && !critical_ahead(x, row.y)) {

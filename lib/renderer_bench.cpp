@@ -88,6 +88,7 @@ void BM_FrameAorta(benchmark::State& state) {
   scene.surfaces.push_back(aorta);
   ve::RenderOptions o;
   o.threads = 1;
+  o.est = o.hole_fill = state.range(1) != 0;
   ve::Renderer r(f.scan, &a.labels, a.octree, scene, o);
   ve::FrameImages img;
   img.width = img.height = 512;
@@ -95,8 +96,9 @@ void BM_FrameAorta(benchmark::State& state) {
   for (auto _ : state) st = r.render(f.camera, img);
   state.counters["local_rays_per_pixel"] = st.local_rays_per_pixel;
   state.counters["pixels_hit"] = static_cast<double>(st.pixels_hit);
+  state.SetLabel(o.est ? "est" : "");
 }
-// Argument: the wall in front (1) or not (0).
-BENCHMARK(BM_FrameAorta)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+// Arguments: the wall in front (1) or not (0); EST with recovery (1) or not (0).
+BENCHMARK(BM_FrameAorta)->Args({0, 0})->Args({1, 0})->Args({0, 1})->Args({1, 1})->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
 }  // namespace
