@@ -3,6 +3,7 @@
 // benchmark (scripts/bench-frames.sh) covers sequences, scenes and threads.
 #include <benchmark/benchmark.h>
 
+#include "camera.h"
 #include "object_field.h"
 #include "renderer.h"
 #include "scene_data.h"
@@ -100,5 +101,34 @@ void BM_FrameAorta(benchmark::State& state) {
 }
 // Arguments: the wall in front (1) or not (0); EST with recovery (1) or not (0).
 BENCHMARK(BM_FrameAorta)->Args({0, 0})->Args({1, 0})->Args({0, 1})->Args({1, 1})->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
+// A fly-through as verender renders it: one renderer for the committed 18-frame trachea path, its per-macro-cell
+// caches filled as new macro-cells come into view, so the per-sequence work (surface-cell masks, sub-cell masks,
+// EST's normals and connectivity) is counted with the frames. Arguments: EST with recovery (1) or not (0),
+// footprint sub-cells per axis. Time per iteration is the whole path.
+void BM_Path(benchmark::State& state) {
+  Fixture& f = fixture();
+  static const std::vector<ve::CameraFrame> path =
+      ve::read_camera_path(std::string(VE_TESTDATA_DIR) + "/chest-cta/trachea-path.json", f.scan.grid());
+  ve::Scene scene;
+  ve::Surface wall;
+  wall.threshold = -500;
+  scene.surfaces.push_back(wall);
+  ve::RenderOptions o;
+  o.threads = 1;
+  o.est = o.hole_fill = state.range(0) != 0;
+  o.footprint_subcells = static_cast<int>(state.range(1));
+  double rays = 0;
+  for (auto _ : state) {
+    ve::Renderer r(f.scan, nullptr, f.octree, scene, o);
+    ve::FrameImages img;
+    img.width = img.height = 512;
+    rays = 0;
+    for (const ve::CameraFrame& c : path) rays += r.render(c, img).local_rays_per_pixel;
+  }
+  state.counters["local_rays_per_pixel"] = rays / static_cast<double>(path.size());
+  state.SetLabel(o.est ? "est" : "");
+}
+BENCHMARK(BM_Path)->Args({0, 2})->Args({1, 2})->Args({0, 4})->Args({1, 4})->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
 }  // namespace
