@@ -28,12 +28,18 @@ Fixture& fixture() {
   return f;
 }
 
-void BM_Frame(benchmark::State& state) {
-  Fixture& f = fixture();
+// The airway wall at -500 HU, opaque: the surface-only scene.
+ve::Scene wall_scene() {
   ve::Scene scene;
   ve::Surface wall;
   wall.threshold = -500;
   scene.surfaces.push_back(wall);
+  return scene;
+}
+
+void BM_Frame(benchmark::State& state) {
+  Fixture& f = fixture();
+  const ve::Scene scene = wall_scene();
   ve::RenderOptions o;
   o.method = static_cast<ve::Method>(state.range(0));
   o.threads = 1;
@@ -110,10 +116,7 @@ void BM_Path(benchmark::State& state) {
   Fixture& f = fixture();
   static const std::vector<ve::CameraFrame> path =
       ve::read_camera_path(std::string(VE_TESTDATA_DIR) + "/chest-cta/trachea-path.json", f.scan.grid());
-  ve::Scene scene;
-  ve::Surface wall;
-  wall.threshold = -500;
-  scene.surfaces.push_back(wall);
+  const ve::Scene scene = wall_scene();
   ve::RenderOptions o;
   o.threads = 1;
   o.est = o.hole_fill = state.range(0) != 0;

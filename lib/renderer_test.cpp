@@ -48,12 +48,12 @@ void expect_no_nan(const FrameImages& img) {
 
 FrameImages render(const Volume& v, const Volume* labels, const Octree& t, const Scene& s, const CameraFrame& c,
                    Method m, Intersection x = Intersection::Exact, int size = 96, FrameStats* stats = nullptr,
-                   const RenderOptions& base = {}) {
+                   const RenderOptions& base = {}, int tile_size = 16) {
   RenderOptions o = base;
   o.method = m;
   o.intersection = x;
   o.threads = 2;
-  o.tile_size = 16;
+  o.tile_size = tile_size;
   Renderer r(v, labels, t, s, o);
   FrameImages img;
   img.width = size;
@@ -266,17 +266,8 @@ TEST_F(TubeScene, EarlyScanLineTerminationHolesAreRecovered) {
     std::mt19937 rng(11);
     std::uniform_real_distribution<double> u(0, 1);
     int64_t total = 0, wrong_recovered = 0, wrong_unrecovered = 0, holes_filled = 0;
-    auto render_tiled = [&](const Scene& s, const CameraFrame& c, const RenderOptions& base, FrameStats* st) {
-      RenderOptions o = base;
-      o.threads = 2;
-      o.tile_size = setting.tile;
-      o.est_after_hit = setting.after_hit;
-      Renderer r(v_, nullptr, t_, s, o);
-      FrameImages img;
-      img.width = img.height = 96;
-      const FrameStats fs = r.render(c, img);
-      if (st) *st = fs;
-      return img;
+    auto render_tiled = [&](const Scene& s, const CameraFrame& c, const RenderOptions& o, FrameStats* st) {
+      return render(v_, nullptr, t_, s, c, Method::Cell, Intersection::Exact, 96, st, o, setting.tile);
     };
     for (int i = 0; i < 40; ++i) {
       CameraFrame c;
@@ -287,6 +278,7 @@ TEST_F(TubeScene, EarlyScanLineTerminationHolesAreRecovered) {
       c.fov_deg = 30 + 60 * u(rng);
       const Scene s = one_surface(-900 + 800 * u(rng));
       RenderOptions o;
+      o.est_after_hit = setting.after_hit;
       const auto off = render_tiled(s, c, o, nullptr);
       o.est = true;
       o.hole_fill = true;
