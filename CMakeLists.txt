@@ -17,6 +17,28 @@ option(VE_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
 option(VE_BENCHMARKS "Build the Google Benchmark kernels" ON)
 
 add_compile_options(-Wall -Wextra)
+
+# The renderer's inner loops are chains of multiply-adds and float<->int conversions. x86-64-v3 (AVX2, FMA, BMI2:
+# every x86-64 CPU since about 2015) makes a wall frame 15 % fewer instructions and 7 % less CPU time here (README,
+# "Build"). The tools are built on the machine that runs them (`make`), so "auto" uses it when this machine runs
+# code built for it; "baseline" keeps the compiler's default; anything else is passed to -march as it is.
+set(VE_ARCH "auto" CACHE STRING "auto, baseline, or a -march value (x86-64-v3, native, ...)")
+if(VE_ARCH STREQUAL "auto")
+  include(CheckCXXSourceRuns)
+  set(CMAKE_REQUIRED_FLAGS -march=x86-64-v3)
+  # Built with the flag and run: a CPU without these features fails the check (or dies of SIGILL), never the build.
+  check_cxx_source_runs([=[
+    int main() {
+      __builtin_cpu_init();
+      return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") && __builtin_cpu_supports("bmi2") ? 0 : 1;
+    }]=] VE_CPU_RUNS_X86_64_V3)
+  unset(CMAKE_REQUIRED_FLAGS)
+  if(VE_CPU_RUNS_X86_64_V3)
+    add_compile_options(-march=x86-64-v3)
+  endif()
+elseif(NOT VE_ARCH STREQUAL "baseline")
+  add_compile_options(-march=${VE_ARCH})
+endif()
 # Link only the shared libraries a binary uses: OpenImageIO pulls in a large dependency tree whose relocation costs
 # every process a noticeable start-up time, and most tests and tools never touch images.
 add_link_options(-Wl,--as-needed)

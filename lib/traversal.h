@@ -114,18 +114,22 @@ inline void walk_cells_indexed(const Ray<Real>& r, const IBox& b, int32_t c[3], 
     t_next[a] = step[a] ? (Real(c[a] + (step[a] > 0 ? 1 : 0)) - r.e[a]) * r.inv[a] : kInf;
     t_prev[a] = step[a] ? (Real(c[a] + (step[a] > 0 ? 0 : 1)) - r.e[a]) * r.inv[a] : -kInf;
   }
+  // The cell's entry parameter is the largest of the planes crossed last on each axis (clamped to 0). Each axis's
+  // last crossing only grows along the walk, so that maximum is kept as a running one: the same value as taking the
+  // maximum of the three afresh in every cell.
+  Real t_in = t_prev[0] > t_prev[1] ? t_prev[0] : t_prev[1];
+  if (t_prev[2] > t_in) t_in = t_prev[2];
+  if (!(t_in > 0)) t_in = 0;
   int32_t index = index0;
   while (true) {
     const int a = t_next[0] < t_next[1] ? (t_next[0] < t_next[2] ? 0 : 2) : (t_next[1] < t_next[2] ? 1 : 2);
-    Real t_in = t_prev[0] > t_prev[1] ? t_prev[0] : t_prev[1];
-    if (t_prev[2] > t_in) t_in = t_prev[2];
-    if (!(t_in > 0)) t_in = 0;
-    if (!visit(static_cast<const int32_t*>(c), index, t_in, t_next[a])) return;
-    if (!(t_next[a] < kInf)) return;
+    const Real t_out = t_next[a];
+    if (!visit(static_cast<const int32_t*>(c), index, t_in, t_out)) return;
+    if (!(t_out < kInf)) return;
     c[a] += step[a];
     index += index_step[a];
     if (c[a] < b.lo[a] || c[a] >= b.hi[a]) return;
-    t_prev[a] = t_next[a];
+    if (t_out > t_in) t_in = t_out;
     t_next[a] = (Real(c[a] + (step[a] > 0 ? 1 : 0)) - r.e[a]) * r.inv[a];
   }
 }
