@@ -3,6 +3,8 @@
 // benchmark (scripts/bench-frames.sh) covers sequences, scenes and threads.
 #include <benchmark/benchmark.h>
 
+#include <map>
+
 #include "camera.h"
 #include "object_field.h"
 #include "renderer.h"
@@ -111,7 +113,8 @@ BENCHMARK(BM_FrameAorta)->Args({0, 0})->Args({1, 0})->Args({0, 1})->Args({1, 1})
 // A fly-through as verender renders it: one renderer for the committed 18-frame trachea path, its per-macro-cell
 // caches filled as new macro-cells come into view, so the per-sequence work (surface-cell masks, sub-cell masks,
 // EST's normals and connectivity) is counted with the frames. Arguments: EST with recovery (1) or not (0),
-// footprint sub-cells per axis. Time per iteration is the whole path.
+// footprint sub-cells per axis, macro-cell size N (the paper: the size "determines the number of macro-cells, the
+// length of local rays and the efficiency of early scan line termination"). Time per iteration is the whole path.
 void BM_Path(benchmark::State& state) {
   Fixture& f = fixture();
   static const std::vector<ve::CameraFrame> path =
@@ -121,9 +124,13 @@ void BM_Path(benchmark::State& state) {
   o.threads = 1;
   o.est = o.hole_fill = state.range(0) != 0;
   o.footprint_subcells = static_cast<int>(state.range(1));
+  const int n = static_cast<int>(state.range(2));
+  static std::map<int, ve::Octree> octrees;
+  if (!octrees.count(n)) octrees.emplace(n, n == 4 ? f.octree : ve::Octree::build(f.scan, nullptr, {}, n));
+  const ve::Octree& octree = octrees.at(n);
   double rays = 0;
   for (auto _ : state) {
-    ve::Renderer r(f.scan, nullptr, f.octree, scene, o);
+    ve::Renderer r(f.scan, nullptr, octree, scene, o);
     ve::FrameImages img;
     img.width = img.height = 512;
     rays = 0;
@@ -132,6 +139,15 @@ void BM_Path(benchmark::State& state) {
   state.counters["local_rays_per_pixel"] = rays / static_cast<double>(path.size());
   state.SetLabel(o.est ? "est" : "");
 }
-BENCHMARK(BM_Path)->Args({0, 2})->Args({1, 2})->Args({0, 4})->Args({1, 4})->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_Path)
+    ->Args({0, 2, 4})
+    ->Args({1, 2, 4})
+    ->Args({0, 4, 4})
+    ->Args({1, 4, 4})
+    ->Args({0, 2, 2})
+    ->Args({1, 4, 2})
+    ->Args({0, 2, 8})
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2.0);
 
 }  // namespace
