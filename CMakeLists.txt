@@ -19,8 +19,8 @@ option(VE_BENCHMARKS "Build the Google Benchmark kernels" ON)
 add_compile_options(-Wall -Wextra)
 
 # The renderer's inner loops are chains of multiply-adds and float<->int conversions. x86-64-v3 (AVX2, FMA, BMI2:
-# every x86-64 CPU since about 2015) makes a wall frame 15 % fewer instructions and 7 % less CPU time here (README,
-# "Build"). The tools are built on the machine that runs them (`make`), so "auto" uses it when this machine runs
+# every x86-64 CPU since about 2015) makes a wall frame 15 % fewer instructions and 4-7 % less CPU time here (README,
+# "Building"). The tools are built on the machine that runs them (`make`), so "auto" uses it when this machine runs
 # code built for it; "baseline" keeps the compiler's default; anything else is passed to -march as it is.
 set(VE_ARCH "auto" CACHE STRING "auto, baseline, or a -march value (x86-64-v3, native, ...)")
 if(VE_ARCH STREQUAL "auto")

@@ -125,9 +125,9 @@ void BM_Path(benchmark::State& state) {
   o.est = o.hole_fill = state.range(0) != 0;
   o.footprint_subcells = static_cast<int>(state.range(1));
   const int n = static_cast<int>(state.range(2));
-  static std::map<int, ve::Octree> octrees;
-  if (!octrees.count(n)) octrees.emplace(n, n == 4 ? f.octree : ve::Octree::build(f.scan, nullptr, {}, n));
-  const ve::Octree& octree = octrees.at(n);
+  static std::map<int, ve::Octree> other_sizes;
+  if (n != 4 && !other_sizes.count(n)) other_sizes.emplace(n, ve::Octree::build(f.scan, nullptr, {}, n));
+  const ve::Octree& octree = n == 4 ? f.octree : other_sizes.at(n);
   double rays = 0;
   for (auto _ : state) {
     ve::Renderer r(f.scan, nullptr, octree, scene, o);
