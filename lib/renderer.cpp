@@ -93,6 +93,7 @@ struct alignas(64) Scratch {
   static constexpr std::size_t kGradientCacheSize = 16 * 8 * 8;  // a slot per position modulo 16 x 8 x 8
   std::vector<CachedGradients> gradient_cache;
   std::vector<Ray<float>> rays;  // the current tile's pixel rays
+  std::vector<double> column_offsets;  // PixelCamera::offset_r of the tile's columns
   PixelRect ray_rect{0, 0, 0, 0};
   int64_t local_rays = 0, macro_cells = 0, pixels_hit = 0;
   // Pixels of the current tile not yet terminated; only this thread touches it.
@@ -372,22 +373,28 @@ struct Engine {
 
   // The pixel's ray in index space; the same expression for every caster, so they trace identical rays.
   template <class Real>
-  Ray<Real> pixel_ray(int x, int y) const {
-    const double a = F.cam.offset_r(x), b = F.cam.offset_u(y);
+  Ray<Real> pixel_ray(int x, int y) const { return ray_at_offsets<Real>(F.cam.offset_r(x), F.cam.offset_u(y)); }
+  template <class Real>
+  Ray<Real> ray_at_offsets(double a, double b) const {
     const double inv_length = 1.0 / std::sqrt(1.0 + a * a + b * b);
     double d[3];
     for (int r = 0; r < 3; ++r) d[r] = (F.f_index[r] + a * F.r_index[r] + b * F.u_index[r]) * inv_length;
     return make_ray<Real>(F.eye_index, d);
   }
 
-  // A tile's pixel rays, made once per tile: a pixel gets local rays from several macro-cells.
+  // A tile's pixel rays, made once per tile: a pixel gets local rays from several macro-cells. The column offsets
+  // are worked out once per tile (each has a division), giving the same rays as pixel_ray.
   void tile_rays(const PixelRect& rect, Scratch& sc) const {
     sc.ray_rect = rect;
     const int w = rect.x1 - rect.x0;
     sc.rays.resize(static_cast<std::size_t>(w * (rect.y1 - rect.y0)));
-    for (int y = rect.y0; y < rect.y1; ++y)
-      for (int x = rect.x0; x < rect.x1; ++x)
-        sc.rays[static_cast<std::size_t>((y - rect.y0) * w + (x - rect.x0))] = pixel_ray<float>(x, y);
+    sc.column_offsets.resize(static_cast<std::size_t>(w));
+    for (int x = rect.x0; x < rect.x1; ++x) sc.column_offsets[static_cast<std::size_t>(x - rect.x0)] = F.cam.offset_r(x);
+    for (int y = rect.y0; y < rect.y1; ++y) {
+      const double b = F.cam.offset_u(y);
+      Ray<float>* row = &sc.rays[static_cast<std::size_t>((y - rect.y0) * w)];
+      for (int i = 0; i < w; ++i) row[i] = ray_at_offsets<float>(sc.column_offsets[static_cast<std::size_t>(i)], b);
+    }
   }
   const Ray<float>& tile_ray(const Scratch& sc, int x, int y) const {
     return sc.rays[static_cast<std::size_t>((y - sc.ray_rect.y0) * (sc.ray_rect.x1 - sc.ray_rect.x0) + (x - sc.ray_rect.x0))];
