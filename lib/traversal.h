@@ -107,19 +107,19 @@ inline void walk_cells_indexed(const Ray<Real>& r, const IBox& b, int32_t c[3], 
                                Visit&& visit) {
   constexpr Real kInf = std::numeric_limits<Real>::infinity();
   int32_t step[3], index_step[3];
-  Real t_next[3], t_prev[3];
+  Real t_next[3];
+  // The cell's entry parameter: the largest of the planes crossed last on each axis, at least 0, as cell_interval()
+  // has it. Each axis's last crossing only grows along the walk, so it is kept as a running maximum.
+  Real t_in = 0;
   for (int a = 0; a < 3; ++a) {
     step[a] = r.d[a] > 0 ? 1 : (r.d[a] < 0 ? -1 : 0);
     index_step[a] = step[a] * stride[a];
     t_next[a] = step[a] ? (Real(c[a] + (step[a] > 0 ? 1 : 0)) - r.e[a]) * r.inv[a] : kInf;
-    t_prev[a] = step[a] ? (Real(c[a] + (step[a] > 0 ? 0 : 1)) - r.e[a]) * r.inv[a] : -kInf;
+    if (step[a]) {
+      const Real t_prev = (Real(c[a] + (step[a] > 0 ? 0 : 1)) - r.e[a]) * r.inv[a];
+      if (t_prev > t_in) t_in = t_prev;
+    }
   }
-  // The cell's entry parameter is the largest of the planes crossed last on each axis (clamped to 0). Each axis's
-  // last crossing only grows along the walk, so that maximum is kept as a running one: the same value as taking the
-  // maximum of the three afresh in every cell.
-  Real t_in = t_prev[0] > t_prev[1] ? t_prev[0] : t_prev[1];
-  if (t_prev[2] > t_in) t_in = t_prev[2];
-  if (!(t_in > 0)) t_in = 0;
   int32_t index = index0;
   while (true) {
     const int a = t_next[0] < t_next[1] ? (t_next[0] < t_next[2] ? 0 : 2) : (t_next[1] < t_next[2] ? 1 : 2);
