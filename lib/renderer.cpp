@@ -14,6 +14,7 @@
 
 #include "est.h"
 #include "field.h"
+#include "footprint.h"
 #include "interrupt.h"
 #include "raster.h"
 #include "traversal.h"
@@ -76,9 +77,6 @@ struct alignas(64) Scratch {
   };
   std::vector<Rect> critical;
   std::vector<int> row_lo, row_hi;  // footprint hull per grid row
-  std::vector<float> lattice;  // screen positions of a macro-cell's half-cell lattice points, made on demand
-  std::vector<uint32_t> lattice_stamp;  // == stamp: that lattice point is projected for the current macro-cell
-  uint32_t stamp = 0;
   int gx0 = 0, gy0 = 0, gw = 0, gh = 0;
   int64_t holes_detected = 0, holes_filled = 0;
   std::vector<uint64_t> bits;  // for entries computed without being stored
@@ -734,7 +732,7 @@ struct Engine {
   // the projections of such places need no local ray in this macro-cell. Exact, unlike EST: each surface cell is
   // split into kSubcells^3 sub-cells (straddling_subcells, cached with the cell mask), and only the straddling
   // ones are projected, each as the rectangle around its 8 projected corners. Finer sub-cells shrink the
-  // footprint's overhang around a sheet seen at an angle in proportion; the sub-cell lattice is projected lazily.
+  // footprint's overhang around a sheet seen at an angle in proportion.
   // The cached kSubcells^3 mask coarsened to S^3 sub-cells: a coarse sub-cell straddles exactly when one of the
   // fine ones inside it does (they tile it, and the interpolant is continuous).
   template <int S>
@@ -755,34 +753,21 @@ struct Engine {
 
   template <int S>
   void footprint_rows(const Int3& m, const IBox& box, const ActiveSurface* act, int nact, Scratch& sc) {
-    const int lx = S * (box.hi[0] - box.lo[0]) + 1, ly = S * (box.hi[1] - box.lo[1]) + 1,
-              lz = S * (box.hi[2] - box.lo[2]) + 1;
-    const std::size_t points = static_cast<std::size_t>(lx * ly * lz);
-    if (sc.lattice.size() < points * 2) sc.lattice.resize(points * 2);
-    if (sc.lattice_stamp.size() < points) sc.lattice_stamp.resize(points, 0);
-    if (++sc.stamp == 0) {  // wrapped: forget every old stamp
-      std::fill(sc.lattice_stamp.begin(), sc.lattice_stamp.end(), 0u);
-      sc.stamp = 1;
-    }
-    constexpr double step = 1.0 / S;
-    auto screen = [&](int qx, int qy, int qz) -> const float* {
-      const std::size_t at = static_cast<std::size_t>((qz * ly + qy) * lx + qx);
-      if (sc.lattice_stamp[at] != sc.stamp) {
-        sc.lattice_stamp[at] = sc.stamp;
-        const double p[3] = {box.lo[0] + step * qx, box.lo[1] + step * qy, box.lo[2] + step * qz};
-        double c[3];
-        F.proj.to_camera(p, c);
-        sc.lattice[2 * at] = static_cast<float>(F.proj.screen_x(c));
-        sc.lattice[2 * at + 1] = static_cast<float>(F.proj.screen_y(c));
-      }
-      return &sc.lattice[2 * at];
-    };
-    // Per grid row, the hull [row_lo, row_hi] of the sub-cell rectangles on it: a superset of their union, so still
+    // Per grid row, the hull [row_lo, row_hi] of the (sub-)cell rectangles on it: a superset of their union, so still
     // exact, and two stores per row and rectangle instead of filling every pixel of heavily overlapping rectangles.
     sc.row_lo.assign(static_cast<std::size_t>(sc.gh), sc.gw);
     sc.row_hi.assign(static_cast<std::size_t>(sc.gh), -1);
+    auto add_rect = [&](int px0, int px1, int py0, int py1) {
+      if (px0 > px1) return;
+      for (int py = py0; py <= py1; ++py) {
+        sc.row_lo[static_cast<std::size_t>(py)] = std::min(sc.row_lo[static_cast<std::size_t>(py)], px0);
+        sc.row_hi[static_cast<std::size_t>(py)] = std::max(sc.row_hi[static_cast<std::size_t>(py)], px1);
+      }
+    };
     const int32_t ox = m[0] * n, oy = m[1] * n, oz = m[2] * n;
     constexpr float margin = 1e-3f;
+    // The cell's whole sub-cell lattice is projected and every rectangle made at once (footprint.h).
+    SubcellRects<S> rects;
     for (int32_t z = box.lo[2]; z < box.hi[2]; ++z)
       for (int32_t y = box.lo[1]; y < box.hi[1]; ++y)
         for (int32_t x = box.lo[0]; x < box.hi[0]; ++x) {
@@ -795,28 +780,13 @@ struct Engine {
               if ((act[i].bits[bit >> 6] >> (bit & 63)) & 1) subs |= act[i].halves[bit];
             subs = coarsen_subcells<S>(subs);
           }
-          while (subs) {
+          if (!subs) continue;
+          const int32_t cell[3] = {x, y, z};
+          subcell_rects<S>(F.proj, cell, margin, sc.gx0, sc.gy0, sc.gw, sc.gh, rects);
+          for (; subs; subs &= subs - 1) {
             const int h = std::countr_zero(subs);
-            subs &= subs - 1;
-            const int bx = S * (x - box.lo[0]) + h % S, by = S * (y - box.lo[1]) + (h / S) % S,
-                      bz = S * (z - box.lo[2]) + h / (S * S);
-            float x0 = 1e30f, y0 = 1e30f, x1 = -1e30f, y1 = -1e30f;
-            for (int k = 0; k < 8; ++k) {
-              const float* q = screen(bx + (k & 1), by + ((k >> 1) & 1), bz + ((k >> 2) & 1));
-              x0 = std::min(x0, q[0]);
-              x1 = std::max(x1, q[0]);
-              y0 = std::min(y0, q[1]);
-              y1 = std::max(y1, q[1]);
-            }
-            const int px0 = std::max(0, static_cast<int>(std::ceil(x0 - 0.5f - margin)) - sc.gx0);
-            const int px1 = std::min(sc.gw - 1, static_cast<int>(std::floor(x1 - 0.5f + margin)) - sc.gx0);
-            const int py0 = std::max(0, static_cast<int>(std::ceil(y0 - 0.5f - margin)) - sc.gy0);
-            const int py1 = std::min(sc.gh - 1, static_cast<int>(std::floor(y1 - 0.5f + margin)) - sc.gy0);
-            if (px0 > px1) continue;
-            for (int py = py0; py <= py1; ++py) {
-              sc.row_lo[static_cast<std::size_t>(py)] = std::min(sc.row_lo[static_cast<std::size_t>(py)], px0);
-              sc.row_hi[static_cast<std::size_t>(py)] = std::max(sc.row_hi[static_cast<std::size_t>(py)], px1);
-            }
+            const int at = SubcellRects<S>::at(h % S, (h / S) % S, h / (S * S));
+            add_rect(rects.x0[at], rects.x1[at], rects.y0[at], rects.y1[at]);
           }
         }
   }
