@@ -27,7 +27,7 @@ struct RenderOptions {
   int tile_size = 64;    // pixels; tiles are the unit of parallel work (64: 4 % faster than 32 with 2 threads)
   bool depth_any = false;  // depth of the first hit of any surface rather than of the first opaque one
   bool footprint = true;   // rasterize only the projections of surface cells (exact; our addition)
-  int footprint_subcells = 2;  // 1, 2 or 4: the footprint from cells, half-cells or quarter-cells that straddle
+  int footprint_subcells = 4;  // 1, 2 or 4: the footprint from cells, half-cells or quarter-cells that straddle
   // The footprint costs work per surface cell, a local ray per pixel: in a macro-cell whose open (not yet opaque)
   // pixels number fewer than these per surface cell, the footprint is made from whole cells, or not at all. 0 and 0:
   // always the footprint of footprint_subcells.

@@ -70,11 +70,11 @@ for n in $sizes; do
     [[ $cam == trachea ]] && size=512x512
     for cfg in off on-nofill on-fill firstblank-fill quarter-on-fill; do
       case $cfg in
-        off) flags=(--est off) ;;
+        off) flags=(--est off --footprint-subcells 2) ;;
         quarter-on-fill) flags=(--est on --hole-fill on --footprint-subcells 4) ;;
-        on-nofill) flags=(--est on --hole-fill off) ;;
-        on-fill) flags=(--est on --hole-fill on) ;;
-        firstblank-fill) flags=(--est on --hole-fill on --est-rule first-blank) ;;
+        on-nofill) flags=(--est on --hole-fill off --footprint-subcells 2) ;;
+        on-fill) flags=(--est on --hole-fill on --footprint-subcells 2) ;;
+        firstblank-fill) flags=(--est on --hole-fill on --est-rule first-blank --footprint-subcells 2) ;;
       esac
       d=$out/n$n/$g/$cfg
       mkdir -p "$d"

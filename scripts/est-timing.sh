@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # Frame time with and without early scan line termination (EST with hole recovery), on the scene that
 # scripts/bench-frames.sh (or scripts/prepare-scene.sh) prepared: 512x512, one thread, the wall scene over half- and
-# quarter-cell footprints and the background and combined scenes over half-cells. Runs alternate EST off and on so
-# that a change in machine load hits both; prints the median over the runs of each run's median CPU ms per frame,
-# the mean local rays per pixel and the ratio on / off.
+# quarter-cell footprints and the background and combined scenes over quarter-cells (the default). Runs alternate
+# EST off and on so that a change in machine load hits both; prints the median over the runs of each run's median
+# CPU ms per frame, the mean local rays per pixel and the ratio on / off.
 #
 #   scripts/est-timing.sh [--build DIR] [--scene-dir DIR] [--runs N] [--output DIR]
 #
@@ -34,7 +34,7 @@ ct=$here/testdata/chest-cta/ct.nii.gz
 mkdir -p "$out"
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
-configs="surface:2 surface:4 background:2 both:2"
+configs="surface:2 surface:4 background:4 both:4"
 for ((r = 1; r <= runs; r++)); do
   for c in $configs; do
     scene=${c%%:*} sub=${c##*:}

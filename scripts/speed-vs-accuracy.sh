@@ -67,12 +67,16 @@ for method in cell conventional; do
     for n in 2 4 8; do
       for est in off on; do
         [[ $method == conventional && ( $n != 4 || $est == on ) ]] && continue
-        measure "$method-$x-n$n-est$est" $method $x $n $est "$([[ $method == cell ]] && echo 2 || echo -)"
+        if [[ $method == cell ]]; then
+          measure "$method-$x-n$n-est$est" $method $x $n $est 2 --footprint-subcells 2
+        else
+          measure "$method-$x-n$n-est$est" $method $x $n $est -
+        fi
       done
     done
   done
 done
-# The footprint (exact): none, from cells, half-cells (the default, above) and quarter-cells, with and without EST;
+# The footprint (exact): none, from cells, half-cells (above) and quarter-cells, with and without EST;
 # the default picks none, cells or the sub-cells per macro-cell by its open pixels per surface cell, the "fixed" runs
 # use the sub-cells in every macro-cell.
 for fp in off 1 4 2fixed 4fixed; do
