@@ -4,7 +4,7 @@
 // A cell split into S^3 sub-cells has (S+1)^3 lattice points. They are projected once per cell, and the rectangle of
 // every sub-cell is the extent of its 8 corners, taken as running minima and maxima along x, then y, then z over
 // the whole lattice: fixed-stride loops over small arrays that the compiler vectorizes. Looking each sub-cell's 8
-// corners up in a lattice shared by the macro-cell cost a quarter of a wall frame with quarter-cells.
+// corners up in a lattice shared by the macro-cell took over a fifth of a wall frame with quarter-cells.
 #pragma once
 #include <algorithm>
 #include <array>
