@@ -51,18 +51,16 @@ void subcell_rects(const Projection& proj, const int32_t cell[3], float margin, 
   double c0[3];
   proj.to_camera(p0, c0);
   const double* m = proj.m;
-  const double half_w = 0.5 * proj.width, half_h = 0.5 * proj.height;
-  // Screen positions in double, as the raster has them, stored as float; one spare point for the first pass's reads.
+  // Screen positions by the raster's own screen_x and screen_y, in double, stored as float; one spare point for the
+  // first pass's reads.
   alignas(32) float sx[N + 1], sy[N + 1];
   for (int i = 0; i < N; ++i) {
     const double qx = kOffsets[0][static_cast<std::size_t>(i)], qy = kOffsets[1][static_cast<std::size_t>(i)],
                  qz = kOffsets[2][static_cast<std::size_t>(i)];
-    const double cx = c0[0] + m[0] * qx + m[1] * qy + m[2] * qz;
-    const double cy = c0[1] + m[3] * qx + m[4] * qy + m[5] * qz;
-    const double cz = c0[2] + m[6] * qx + m[7] * qy + m[8] * qz;
-    const double inv = 1.0 / cz;
-    sx[i] = static_cast<float>(cx * inv * proj.sx_scale + half_w);
-    sy[i] = static_cast<float>(half_h - cy * inv * proj.sy_scale);
+    const double c[3] = {c0[0] + m[0] * qx + m[1] * qy + m[2] * qz, c0[1] + m[3] * qx + m[4] * qy + m[5] * qz,
+                         c0[2] + m[6] * qx + m[7] * qy + m[8] * qz};
+    sx[i] = static_cast<float>(proj.screen_x(c));
+    sy[i] = static_cast<float>(proj.screen_y(c));
   }
   sx[N] = sx[N - 1];
   sy[N] = sy[N - 1];

@@ -70,12 +70,14 @@ for n in $sizes; do
     [[ $cam == trachea ]] && size=512x512
     for cfg in off on-nofill on-fill firstblank-fill quarter-on-fill; do
       case $cfg in
-        off) flags=(--est off --footprint-subcells 2) ;;
-        quarter-on-fill) flags=(--est on --hole-fill on --footprint-subcells 4) ;;
-        on-nofill) flags=(--est on --hole-fill off --footprint-subcells 2) ;;
-        on-fill) flags=(--est on --hole-fill on --footprint-subcells 2) ;;
-        firstblank-fill) flags=(--est on --hole-fill on --est-rule first-blank --footprint-subcells 2) ;;
+        off) flags=(--est off) ;;
+        quarter-on-fill) flags=(--est on --hole-fill on) ;;
+        on-nofill) flags=(--est on --hole-fill off) ;;
+        on-fill) flags=(--est on --hole-fill on) ;;
+        firstblank-fill) flags=(--est on --hole-fill on --est-rule first-blank) ;;
       esac
+      # Half-cells (the committed results were made over them), quarter-cells for the configuration named so.
+      flags+=(--footprint-subcells "$([[ $cfg == quarter-on-fill ]] && echo 4 || echo 2)")
       d=$out/n$n/$g/$cfg
       mkdir -p "$d"
       "$bin/verender" --volume "$ct" --octree "$out/octree-$n.veoct" --scene "$out/scene-$g.json" --camera "$out/$cam" \
