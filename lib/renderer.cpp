@@ -16,6 +16,7 @@
 #include "field.h"
 #include "footprint.h"
 #include "interrupt.h"
+#include "packet_walk.h"
 #include "raster.h"
 #include "traversal.h"
 
@@ -407,6 +408,23 @@ struct Engine {
   };
   enum class Visit { NotNeeded, Hit, Blank };
 
+  // One surface's cell on a local ray: its corners, the intersection and, at a hit, the compositing. False ends the
+  // local ray: the pixel is finished, or has this surface composited, so nothing else here is for it.
+  template <class Corners>
+  [[gnu::always_inline]] bool single_surface_cell(int px, SurfaceRuntime& s, int si, const Ray<float>& ray,
+                                                  const int32_t* c, float t_in, float t_out, Corners&& corners,
+                                                  bool& any_hit) {
+    if (!(t_out > t_in)) return true;
+    float cc[8];
+    corners(c, cc);
+    const CellRay<float> cr{{ray.e[0] - c[0], ray.e[1] - c[1], ray.e[2] - c[2]}, {ray.d[0], ray.d[1], ray.d[2]}};
+    const auto t = intersect_cell<float>(cc, s.threshold, cr, t_in, t_out, R.options.intersection);
+    if (!t) return true;
+    any_hit = true;
+    composite(px, s, si, *t, c, ray);
+    return false;
+  }
+
   // Returns true when the ray hit anything in this box.
   bool local_ray(int px, const Ray<float>& ray, const IBox& box, int32_t start[3], const Int3& m,
                  const ActiveSurface* act, int nact, const uint64_t* combined) {
@@ -422,20 +440,10 @@ struct Engine {
       const int si = act[0].index;
       if (p.done & (1u << si)) return false;
       SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(si)];
-      const float threshold = s.threshold;
-      const Intersection method = R.options.intersection;
       auto walk = [&](auto&& corners) {
         walk_cells_indexed(ray, box, start, strides, bit0, [&](const int32_t* c, int32_t bit, float t_in, float t_out) {
           if (!((combined[bit >> 6] >> (bit & 63)) & 1)) return true;
-          if (!(t_out > t_in)) return true;
-          float cc[8];
-          corners(c, cc);
-          const CellRay<float> cr{{ray.e[0] - c[0], ray.e[1] - c[1], ray.e[2] - c[2]}, {ray.d[0], ray.d[1], ray.d[2]}};
-          const auto t = intersect_cell<float>(cc, threshold, cr, t_in, t_out, method);
-          if (!t) return true;
-          any_hit = true;
-          composite(px, s, si, *t, c, ray);
-          return false;  // the pixel is finished, or has this surface composited: nothing else here for it
+          return single_surface_cell(px, s, si, ray, c, t_in, t_out, corners, any_hit);
         });
       };
       if (!s.tree)
@@ -587,28 +595,20 @@ struct Engine {
     }
     const int open_pixels = open_under(mask);
     if (open_pixels == 0) return;
-    auto cast = [&](int x, int y, int face_axis, int face_side) -> Visit {
+    // A pixel's local ray starts at its entry face, or wherever the ray enters the box (traversal.h); false when the
+    // pixel needs none.
+    auto begin_ray = [&](int x, int y, int face_axis, int face_side, int32_t start[3]) -> bool {
       const int px = y * F.width + x;
-      PixelState& p = R.pixels[static_cast<std::size_t>(px)];
-      if (p.terminated || (p.done & mask) == mask) return Visit::NotNeeded;
-      const Ray<float>& ray = tile_ray(sc, x, y);
-      float t_entry = 0;
-      int axis = -1;
-      int32_t start[3];
-      bool ok = false;
-      if (face_axis >= 0 && ray.d[face_axis] != 0 && ((face_side == 0) == (ray.d[face_axis] > 0))) {
-        const float plane = face_side == 0 ? float(box.lo[face_axis]) : float(box.hi[face_axis]);
-        t_entry = (plane - ray.e[face_axis]) * ray.inv[face_axis];
-        ok = t_entry >= 0 && start_cell(ray, box, t_entry, face_axis, start);
-      }
-      if (!ok) {  // inside the box, across the eye plane, or the margin put the pixel on the wrong face
-        if (!box_entry(ray, box, t_entry, axis)) return Visit::NotNeeded;
-        if (!start_cell(ray, box, t_entry, axis, start)) return Visit::NotNeeded;
-      }
+      const PixelState& p = R.pixels[static_cast<std::size_t>(px)];
+      if (p.terminated || (p.done & mask) == mask) return false;
+      if (!local_ray_start(tile_ray(sc, x, y), box, face_axis, face_side, start)) return false;
       ++sc.local_rays;
       ++out.rays[static_cast<std::size_t>(px)];
-      const uint16_t done_before = p.done;
-      const bool hit = local_ray(px, ray, box, start, m, act, nact, combined);
+      return true;
+    };
+    // After the local ray: the tile's open bits follow what the pixel got.
+    auto end_ray = [&](int x, int y, uint16_t done_before) {
+      const PixelState& p = R.pixels[static_cast<std::size_t>(y * F.width + x)];
       if (p.terminated) {
         --open;
         close_pixel(sc, x, y, 0);
@@ -617,11 +617,64 @@ struct Engine {
           close_pixel(sc, x, y, 1 + std::countr_zero(d));
         sc.open_dirty = true;
       }
+    };
+    auto cast = [&](int x, int y, int face_axis, int face_side) -> Visit {
+      int32_t start[3];
+      if (!begin_ray(x, y, face_axis, face_side, start)) return Visit::NotNeeded;
+      const int px = y * F.width + x;
+      const uint16_t done_before = R.pixels[static_cast<std::size_t>(px)].done;
+      const bool hit = local_ray(px, tile_ray(sc, x, y), box, start, m, act, nact, combined);
+      end_ray(x, y, done_before);
       return hit ? Visit::Hit : Visit::Blank;
+    };
+    // Without EST the pixels' order does not matter (a cast changes only its own pixel): one surface's local rays
+    // go in packets of eight (packet_walk.h), through the same cells to the same hits. Not for artificial fields,
+    // which are sampled out of line anyway.
+    const bool packets = !R.options.est && nact == 1 && mask == (1u << act[0].index) &&
+                         (!R.surfaces[static_cast<std::size_t>(act[0].index)].tree ||
+                          R.surfaces[static_cast<std::size_t>(act[0].index)].view.kind != FieldKind::Volume);
+    PacketBatch batch;
+    auto flush = [&] {
+      if (batch.count >= kMinPacketRays) {
+        // The packet finds its lanes' start cells itself, and says which rays entered the box.
+        for (uint32_t started = trace_packet(batch, box, m, act[0], combined); started; started &= started - 1) {
+          ++sc.local_rays;
+          ++out.rays[static_cast<std::size_t>(batch.px[std::countr_zero(started)])];
+        }
+      } else {
+        for (int l = 0; l < batch.count; ++l) {
+          int32_t start[3];
+          if (!local_ray_start(*batch.lanes[l].ray, box, batch.lanes[l].face_axis, batch.lanes[l].face_side, start))
+            continue;
+          ++sc.local_rays;
+          ++out.rays[static_cast<std::size_t>(batch.px[l])];
+          local_ray(batch.px[l], *batch.lanes[l].ray, box, start, m, act, nact, combined);
+        }
+      }
+      for (int l = 0; l < batch.count; ++l) end_ray(batch.x[l], batch.y[l], batch.done_before[l]);
+      batch.count = 0;
+    };
+    auto enqueue = [&](int x, int y, int face_axis, int face_side) {
+      const int px = y * F.width + x;
+      const PixelState& p = R.pixels[static_cast<std::size_t>(px)];
+      if (p.terminated || (p.done & mask) == mask) return;
+      const int l = batch.count;
+      batch.lanes[l] = {&tile_ray(sc, x, y), face_axis, face_side};
+      batch.x[l] = x;
+      batch.y[l] = y;
+      batch.px[l] = px;
+      batch.done_before[l] = p.done;
+      if (++batch.count == kPacketLanes) flush();
     };
     if (rr == RasterResult::Fallback) {
       for (int y = rect.y0; y < rect.y1; ++y)
-        for (int x = rect.x0; x < rect.x1; ++x) cast(x, y, -1, 0);
+        for (int x = rect.x0; x < rect.x1; ++x) {
+          if (packets)
+            enqueue(x, y, -1, 0);
+          else
+            cast(x, y, -1, 0);
+        }
+      if (packets && batch.count) flush();
       return;
     }
     int sub = 0;
@@ -644,10 +697,53 @@ struct Engine {
     ScanOrder order = ScanOrder::LeftToRight;
     // EST asked for; est_setup decides whether this macro-cell may use it.
     if (R.options.est &&
-        est_setup(m, box, act, nact, nact == 1 ? ents[0]->one_piece : one_piece(combined, n), sub != 0, sc, order))
+        est_setup(m, box, act, nact, nact == 1 ? ents[0]->one_piece : one_piece(combined, n), sub != 0, sc, order)) {
       scan_est(order, sub != 0, mask, sc, cast);
-    else
+    } else if (packets) {
+      scan_open_spans(sub != 0, mask, sc, enqueue);
+      if (batch.count) flush();
+    } else {
       scan_open_spans(sub != 0, mask, sc, cast);
+    }
+  }
+
+  // Up to eight local rays of one macro-cell, traced together. The last few of a macro-cell go one by one: a packet
+  // of one or two lanes costs more than their scalar walks.
+  static constexpr int kMinPacketRays = 3;
+  struct PacketBatch {
+    PacketLane lanes[kPacketLanes];
+    int x[kPacketLanes], y[kPacketLanes], px[kPacketLanes];
+    uint16_t done_before[kPacketLanes];
+    int count = 0;
+  };
+  // The rays of `batch` that entered the box, as bits.
+  uint32_t trace_packet(const PacketBatch& batch, const IBox& box, const Int3& m, const ActiveSurface& a,
+                        const uint64_t* combined) {
+    const int si = a.index;
+    SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(si)];
+    const int32_t origin[3] = {m[0] * n, m[1] * n, m[2] * n}, strides[3] = {1, n, n * n};
+    PacketField<T, L> field;
+    field.scan = sampler.scan;
+    field.sy = sampler.sy;
+    field.sz = sampler.sz;
+    field.voxels = sampler.size[0] * sampler.size[1] * sampler.size[2];
+    bool any_hit = false;  // single_surface_cell's; the packet's callers take each pixel's outcome from its state
+    auto trace = [&](auto&& corners) {
+      return walk_packet(
+          batch.lanes, batch.count, box, origin, strides, combined, field, s.threshold,
+          R.options.intersection == Intersection::Exact,
+          [&](int lane, const int32_t* c, int32_t, float t_in, float t_out) {
+            return single_surface_cell(batch.px[lane], s, si, *batch.lanes[lane].ray, c, t_in, t_out, corners, any_hit);
+          },
+          [&](int lane, const int32_t* c, float t) { composite(batch.px[lane], s, si, t, c, *batch.lanes[lane].ray); });
+    };
+    if (!s.tree) return trace([&](const int32_t* c, float* cc) { sampler.organ_corners(c[0], c[1], c[2], cc); });
+    field.object = true;
+    field.labels = sampler.labels;
+    field.label = s.view.label;
+    field.lift = s.view.kind == FieldKind::Lifted ? s.view.offset : 0.0f;
+    field.floor = s.view.floor;
+    return trace([&](const int32_t* c, float* cc) { sampler.corners(&s.view, c[0], c[1], c[2], cc); });
   }
 
   // ---- the tile's open pixels, per surface ----

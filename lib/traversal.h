@@ -97,6 +97,22 @@ inline bool start_cell(const Ray<Real>& r, const IBox& b, Real t_entry, int entr
   return true;
 }
 
+// The first cell of a local ray into box b, where the raster says it enters through the face on axis `face_axis`
+// (-1: not known) at the box's lower (side 0) or upper (1) end: one plane intersection. Where that fails (the eye
+// inside the box or across the eye plane, or a pixel the raster's margin put on the wrong face) the slab test finds
+// the entry. False when the ray misses the box.
+template <class Real>
+inline bool local_ray_start(const Ray<Real>& r, const IBox& b, int face_axis, int face_side, int32_t c[3]) {
+  if (face_axis >= 0 && r.d[face_axis] != 0 && ((face_side == 0) == (r.d[face_axis] > 0))) {
+    const Real plane = face_side == 0 ? Real(b.lo[face_axis]) : Real(b.hi[face_axis]);
+    const Real t_entry = (plane - r.e[face_axis]) * r.inv[face_axis];
+    if (t_entry >= 0 && start_cell(r, b, t_entry, face_axis, c)) return true;
+  }
+  Real t_entry;
+  int axis;
+  return box_entry(r, b, t_entry, axis) && start_cell(r, b, t_entry, axis, c);
+}
+
 // Walks the cells of box b from cell c along the ray; visit(cell, index, t_in, t_out) returns false to stop. The
 // cell's parameter range comes from the planes the walk steps across anyway, computed with exactly the expressions
 // of cell_interval(), so every caster still gets bit-identical bounds for the same cell. `index` is the cell's
