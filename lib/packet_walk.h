@@ -52,6 +52,14 @@ struct PacketField {
   float lift = 0, floor = 0;
 };
 
+// One surface of the macro-cell: its cells (bits in the caller's index), its field and its threshold.
+template <class T, class L>
+struct PacketSurface {
+  const uint64_t* mask = nullptr;
+  PacketField<T, L> field;
+  float iso = 0;
+};
+
 #ifdef VE_PACKET_SIMD
 namespace packet_detail {
 inline __m256 abs(__m256 v) { return _mm256_andnot_ps(_mm256_set1_ps(-0.0f), v); }
@@ -78,7 +86,8 @@ inline __m256 refine_roots(__m256 k0, __m256 k1, __m256 k2, __m256 k3, __m256 le
   const __m256 tol = _mm256_mul_ps(len, _mm256_set1_ps(2e-6f));
   const __m256 lo_inside = _mm256_cmp_ps(k0, zero, _CMP_GT_OQ);
   const __m256 first = fmadd(len, _mm256_div_ps(k0, _mm256_sub_ps(k0, end)), lo);
-  const __m256 inside_bracket = _mm256_and_ps(_mm256_cmp_ps(first, lo, _CMP_GT_OQ), _mm256_cmp_ps(first, hi, _CMP_LT_OQ));
+  const __m256 inside_bracket =
+      _mm256_and_ps(_mm256_cmp_ps(first, lo, _CMP_GT_OQ), _mm256_cmp_ps(first, hi, _CMP_LT_OQ));
   __m256 s = _mm256_blendv_ps(_mm256_mul_ps(half, _mm256_add_ps(lo, hi)), first, inside_bracket);
   __m256 result = s, pending = lanes;
   const __m256 k3x3 = _mm256_mul_ps(_mm256_set1_ps(3.0f), k3), k2x2 = _mm256_add_ps(k2, k2);
@@ -100,9 +109,9 @@ inline __m256 refine_roots(__m256 k0, __m256 k1, __m256 k2, __m256 k3, __m256 le
                                _mm256_castsi256_ps(_mm256_set1_epi32(-1))));
     next = _mm256_blendv_ps(next, _mm256_mul_ps(half, _mm256_add_ps(lo, hi)), bisect);
     const __m256 curvature = fmadd(k3x6, s, k2x2);
-    const __m256 converged = _mm256_andnot_ps(
-        bisect, _mm256_cmp_ps(_mm256_mul_ps(_mm256_mul_ps(abs(curvature), step), step),
-                              _mm256_mul_ps(_mm256_mul_ps(half, tol), abs(slope)), _CMP_LE_OQ));
+    const __m256 converged =
+        _mm256_andnot_ps(bisect, _mm256_cmp_ps(_mm256_mul_ps(_mm256_mul_ps(abs(curvature), step), step),
+                                               _mm256_mul_ps(_mm256_mul_ps(half, tol), abs(slope)), _CMP_LE_OQ));
     const __m256 small = _mm256_or_ps(_mm256_cmp_ps(abs(_mm256_sub_ps(next, s)), tol, _CMP_LE_OQ),
                                       _mm256_cmp_ps(_mm256_sub_ps(hi, lo), tol, _CMP_LE_OQ));
     const __m256 done = _mm256_and_ps(pending, _mm256_or_ps(converged, small));
@@ -127,6 +136,105 @@ inline __m256i cells_on_axis(__m256 p, __m256 d) {
   const __m256i up = _mm256_add_epi32(i, _mm256_castps_si256(_mm256_cmp_ps(fi, p, _CMP_GT_OQ)));
   return _mm256_blendv_epi8(up, down, _mm256_castps_si256(_mm256_cmp_ps(d, _mm256_setzero_ps(), _CMP_LT_OQ)));
 }
+
+namespace packet_detail {
+// The lanes whose cell `index` has its bit set in `mask` (all-ones lanes), among `lanes`.
+inline __m256i mask_bits(const uint64_t* mask, __m256i index, __m256i lanes) {
+  const int* words = reinterpret_cast<const int*>(mask);  // 32-bit halves, little-endian
+  const __m256i word =
+      _mm256_mask_i32gather_epi32(_mm256_setzero_si256(), words, _mm256_srli_epi32(index, 5), lanes, 4);
+  const __m256i one = _mm256_set1_epi32(1);
+  return _mm256_cmpeq_epi32(
+      _mm256_and_si256(_mm256_srlv_epi32(word, _mm256_and_si256(index, _mm256_set1_epi32(31))), one), one);
+}
+
+// Each lane's cubic along its ray through cell c from t_in (intersection.h's cell_cubic), its Bernstein control
+// points on [t_in, t_out] and the rounding margin; one_side: all four beyond the margin on one side of the threshold.
+struct CellCubics {
+  __m256 k0, k1, k2, k3, len, b1, b2, end, margin, one_side;
+};
+template <class T, class L>
+inline CellCubics cell_cubics(const PacketField<T, L>& field, float iso, const __m256i c[3], const __m256 e[3],
+                              const __m256 d[3], __m256 t_in, __m256 t_out, __m256i candidate) {
+  const int* voxel_pairs = reinterpret_cast<const int*>(field.scan);
+  const int* label_pairs = reinterpret_cast<const int*>(field.labels);
+  const __m256i vsy = _mm256_set1_epi32(static_cast<int32_t>(field.sy)),
+                vsz = _mm256_set1_epi32(static_cast<int32_t>(field.sz));
+  const __m256i object_label = _mm256_set1_epi32(static_cast<int32_t>(field.label));
+  const __m256 lift = _mm256_set1_ps(field.lift), floor = _mm256_set1_ps(field.floor);
+  const __m256 viso = _mm256_set1_ps(iso), abs_iso = abs(viso), third = _mm256_set1_ps(1.0f / 3.0f);
+  const __m256 zero = _mm256_setzero_ps();
+  // The scalar and the SIMD cubic differ by a few roundings of the largest intermediate (below ~50 float epsilons of
+  // max |corner| + |iso|, scaled by the distance from the eye through the entry point); rejecting only beyond this
+  // margin keeps every cell the scalar test would keep.
+  const __m256 margin_scale = _mm256_set1_ps(4e-6f);
+  const __m256i v =
+      _mm256_add_epi32(c[0], _mm256_add_epi32(_mm256_mullo_epi32(c[1], vsy), _mm256_mullo_epi32(c[2], vsz)));
+  const __m256i zero_i = _mm256_setzero_si256();
+  __m256 k[8];
+  const __m256i rows[4] = {v, _mm256_add_epi32(v, vsy), _mm256_add_epi32(v, vsz),
+                           _mm256_add_epi32(v, _mm256_add_epi32(vsz, vsy))};
+  for (int r = 0; r < 4; ++r) {
+    split<T>(_mm256_mask_i32gather_epi32(zero_i, voxel_pairs, rows[r], candidate, 2), k[2 * r], k[2 * r + 1]);
+    if (!field.object) continue;
+    __m256 own_lo = _mm256_setzero_ps(), own_hi = own_lo;  // the object's own voxels
+    if (field.labels) {
+      // Eight-bit labels: the gather at voxel i holds labels i to i + 3 (walk_packet keeps i + 3 inside).
+      const __m256i pairs =
+          _mm256_mask_i32gather_epi32(zero_i, label_pairs, rows[r], candidate, std::is_same_v<L, uint8_t> ? 1 : 2);
+      const __m256i low = std::is_same_v<L, uint8_t> ? _mm256_set1_epi32(0xff) : _mm256_set1_epi32(0xffff);
+      const int shift = std::is_same_v<L, uint8_t> ? 8 : 16;
+      own_lo = _mm256_castsi256_ps(_mm256_cmpeq_epi32(_mm256_and_si256(pairs, low), object_label));
+      own_hi =
+          _mm256_castsi256_ps(_mm256_cmpeq_epi32(_mm256_and_si256(_mm256_srli_epi32(pairs, shift), low), object_label));
+    }
+    k[2 * r] = _mm256_blendv_ps(_mm256_min_ps(k[2 * r], floor), _mm256_add_ps(k[2 * r], lift), own_lo);
+    k[2 * r + 1] = _mm256_blendv_ps(_mm256_min_ps(k[2 * r + 1], floor), _mm256_add_ps(k[2 * r + 1], lift), own_hi);
+  }
+  // intersection.h's cell_cubic, lane by lane.
+  __m256 rel[3], at[3], reach = _mm256_set1_ps(8.0f);
+  for (int a = 0; a < 3; ++a) {
+    rel[a] = _mm256_sub_ps(e[a], _mm256_cvtepi32_ps(c[a]));
+    at[a] = fmadd(t_in, d[a], rel[a]);
+    reach = _mm256_add_ps(reach, _mm256_add_ps(abs(rel[a]), abs(rel[a])));
+  }
+  __m256 l0[4], l1[4], largest = abs_iso;
+  for (int edge = 0; edge < 4; ++edge) {
+    const __m256 diff = _mm256_sub_ps(k[2 * edge + 1], k[2 * edge]);
+    l0[edge] = fmadd(diff, at[0], k[2 * edge]);
+    l1[edge] = _mm256_mul_ps(diff, d[0]);
+    largest = _mm256_max_ps(largest, _mm256_max_ps(abs(k[2 * edge]), abs(k[2 * edge + 1])));
+  }
+  __m256 q[2][3];
+  for (int f = 0; f < 2; ++f) {
+    const __m256 a0 = l0[2 * f], a1 = l1[2 * f];
+    const __m256 e0 = _mm256_sub_ps(l0[2 * f + 1], a0), e1 = _mm256_sub_ps(l1[2 * f + 1], a1);
+    q[f][0] = fmadd(e0, at[1], a0);
+    q[f][1] = fmadd(e1, at[1], fmadd(e0, d[1], a1));
+    q[f][2] = _mm256_mul_ps(e1, d[1]);
+  }
+  const __m256 f0 = _mm256_sub_ps(q[1][0], q[0][0]), f1 = _mm256_sub_ps(q[1][1], q[0][1]),
+               f2 = _mm256_sub_ps(q[1][2], q[0][2]);
+  const __m256 k0 = _mm256_sub_ps(fmadd(f0, at[2], q[0][0]), viso);
+  const __m256 k1 = fmadd(f1, at[2], fmadd(f0, d[2], q[0][1]));
+  const __m256 k2 = fmadd(f2, at[2], fmadd(f1, d[2], q[0][2]));
+  const __m256 k3 = _mm256_mul_ps(f2, d[2]);
+  const __m256 len = _mm256_sub_ps(t_out, t_in), h = _mm256_mul_ps(len, third);
+  const __m256 b1 = fmadd(k1, h, k0);
+  const __m256 b2 = fmadd(fmadd(k2, len, k1), h, b1);
+  const __m256 end = fmadd(fmadd(fmadd(k3, len, k2), len, k1), len, k0);
+  const __m256 margin = _mm256_mul_ps(_mm256_mul_ps(margin_scale, _mm256_add_ps(largest, abs_iso)), reach);
+  const __m256 neg_margin = _mm256_sub_ps(zero, margin);
+  const __m256 above =
+      _mm256_and_ps(_mm256_and_ps(_mm256_cmp_ps(k0, margin, _CMP_GT_OQ), _mm256_cmp_ps(b1, margin, _CMP_GT_OQ)),
+                    _mm256_and_ps(_mm256_cmp_ps(b2, margin, _CMP_GT_OQ), _mm256_cmp_ps(end, margin, _CMP_GT_OQ)));
+  const __m256 below = _mm256_and_ps(
+      _mm256_and_ps(_mm256_cmp_ps(k0, neg_margin, _CMP_LT_OQ), _mm256_cmp_ps(b1, neg_margin, _CMP_LT_OQ)),
+      _mm256_and_ps(_mm256_cmp_ps(b2, neg_margin, _CMP_LT_OQ), _mm256_cmp_ps(end, neg_margin, _CMP_LT_OQ)));
+  CellCubics r{k0, k1, k2, k3, len, b1, b2, end, margin, _mm256_or_ps(above, below)};
+  return r;
+}
+}  // namespace packet_detail
 
 // Each lane's ray (e, d, inv) and start cell c, as local_ray_start finds it: through the entry face in SIMD, and the
 // scalar way for the lanes where that fails. Returns the lanes whose ray enters box b, as bits.
@@ -172,7 +280,7 @@ inline uint32_t packet_start(const PacketLane* lanes, int count, const IBox& b, 
   const __m256 toward = _mm256_xor_ps(_mm256_cmp_ps(d_face, zero, _CMP_GT_OQ), _mm256_castsi256_ps(upper_side));
   const __m256 t_entry = _mm256_mul_ps(_mm256_sub_ps(plane, e_face), inv_face);
   __m256 ok = _mm256_and_ps(_mm256_and_ps(known, toward), _mm256_and_ps(_mm256_cmp_ps(d_face, zero, _CMP_NEQ_OQ),
-                                                                       _mm256_cmp_ps(t_entry, zero, _CMP_GE_OQ)));
+                                                                        _mm256_cmp_ps(t_entry, zero, _CMP_GE_OQ)));
   for (int a = 0; a < 3; ++a) {
     const __m256i boundary =
         _mm256_blendv_epi8(last[a], lo[a], _mm256_castps_si256(_mm256_cmp_ps(d[a], zero, _CMP_GT_OQ)));
@@ -207,8 +315,8 @@ inline uint32_t packet_start_cells(const PacketLane* lanes, int count, const IBo
 
 template <class T, class L, class Visit, class Hit>
 uint32_t walk_packet_simd(const PacketLane* lanes, int count, const IBox& b, const int32_t origin[3],
-                          const int32_t stride[3], const uint64_t* mask, const PacketField<T, L>& field, float iso,
-                          bool roots, Visit& visit, Hit& hit) {
+                          const int32_t stride[3], const uint64_t* mask, const PacketSurface<T, L>* surfaces,
+                          int nsurfaces, bool roots, Visit& visit, Hit& hit) {
   using namespace packet_detail;
   __m256 e[3], d[3], inv[3];
   __m256i c[3], lo[3], last[3];
@@ -230,32 +338,20 @@ uint32_t walk_packet_simd(const PacketLane* lanes, int count, const IBox& b, con
     const __m256 moving = _mm256_or_ps(pos, neg);
     step[a] = _mm256_sub_epi32(_mm256_castps_si256(neg), _mm256_castps_si256(pos));
     index_step[a] = _mm256_mullo_epi32(step[a], _mm256_set1_epi32(stride[a]));
-    index = _mm256_add_epi32(index, _mm256_mullo_epi32(_mm256_sub_epi32(c[a], _mm256_set1_epi32(origin[a])),
-                                                       _mm256_set1_epi32(stride[a])));
+    index = _mm256_add_epi32(
+        index, _mm256_mullo_epi32(_mm256_sub_epi32(c[a], _mm256_set1_epi32(origin[a])), _mm256_set1_epi32(stride[a])));
     up[a] = _mm256_and_si256(_mm256_castps_si256(pos), one);
     // As walk_cells_indexed: the next plane ahead, and the last one crossed (a running maximum from 0).
     const __m256 ahead = _mm256_mul_ps(_mm256_sub_ps(_mm256_cvtepi32_ps(_mm256_add_epi32(c[a], up[a])), e[a]), inv[a]);
     t_next[a] = _mm256_blendv_ps(inf, ahead, moving);
-    const __m256 behind =
-        _mm256_mul_ps(_mm256_sub_ps(_mm256_cvtepi32_ps(_mm256_sub_epi32(_mm256_add_epi32(c[a], one), up[a])), e[a]),
-                      inv[a]);
+    const __m256 behind = _mm256_mul_ps(
+        _mm256_sub_ps(_mm256_cvtepi32_ps(_mm256_sub_epi32(_mm256_add_epi32(c[a], one), up[a])), e[a]), inv[a]);
     // max_ps returns its second operand unless the first is greater: t_in stays where the scalar `>` keeps it.
     t_in = _mm256_max_ps(_mm256_blendv_ps(t_in, behind, moving), t_in);
   }
-  __m256i active = _mm256_cmpgt_epi32(_mm256_and_si256(_mm256_set1_epi32(static_cast<int>(started)),
-                                                       _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128)),
-                                      _mm256_setzero_si256());
-  const int* mask_words = reinterpret_cast<const int*>(mask);  // 32-bit halves, little-endian
-  const int* voxel_pairs = reinterpret_cast<const int*>(field.scan);
-  const int* label_pairs = reinterpret_cast<const int*>(field.labels);
-  const __m256i vsy = _mm256_set1_epi32(static_cast<int32_t>(field.sy)), vsz = _mm256_set1_epi32(static_cast<int32_t>(field.sz));
-  const __m256i object_label = _mm256_set1_epi32(static_cast<int32_t>(field.label));
-  const __m256 lift = _mm256_set1_ps(field.lift), floor = _mm256_set1_ps(field.floor);
-  const __m256 viso = _mm256_set1_ps(iso), abs_iso = abs(viso), third = _mm256_set1_ps(1.0f / 3.0f);
-  // The scalar and the SIMD cubic differ by a few roundings of the largest intermediate (below ~50 float epsilons of
-  // max |corner| + |iso|, scaled by the distance from the eye through the entry point); rejecting only beyond this
-  // margin keeps every cell the scalar test would keep.
-  const __m256 margin_scale = _mm256_set1_ps(4e-6f);
+  __m256i active = _mm256_cmpgt_epi32(
+      _mm256_and_si256(_mm256_set1_epi32(static_cast<int>(started)), _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128)),
+      _mm256_setzero_si256());
   while (!_mm256_testz_si256(active, active)) {
     const __m256 lt01 = _mm256_cmp_ps(t_next[0], t_next[1], _CMP_LT_OQ),
                  lt02 = _mm256_cmp_ps(t_next[0], t_next[2], _CMP_LT_OQ),
@@ -263,86 +359,41 @@ uint32_t walk_packet_simd(const PacketLane* lanes, int count, const IBox& b, con
     const __m256 sel0 = _mm256_and_ps(lt01, lt02), sel1 = _mm256_andnot_ps(lt01, lt12);
     const __m256 sel2 = _mm256_andnot_ps(_mm256_or_ps(sel0, sel1), _mm256_castsi256_ps(_mm256_set1_epi32(-1)));
     const __m256 t_out = _mm256_blendv_ps(_mm256_blendv_ps(t_next[2], t_next[1], sel1), t_next[0], sel0);
-    const __m256i word =
-        _mm256_mask_i32gather_epi32(_mm256_setzero_si256(), mask_words, _mm256_srli_epi32(index, 5), active, 4);
-    const __m256i in_mask = _mm256_and_si256(_mm256_srlv_epi32(word, _mm256_and_si256(index, _mm256_set1_epi32(31))), one);
-    __m256i candidate = _mm256_and_si256(_mm256_cmpeq_epi32(in_mask, one), active);
+    __m256i candidate = _mm256_and_si256(mask_bits(mask, index, active), active);
     candidate = _mm256_and_si256(candidate, _mm256_castps_si256(_mm256_cmp_ps(t_out, t_in, _CMP_GT_OQ)));
     if (!_mm256_testz_si256(candidate, candidate)) {
-      const __m256i v = _mm256_add_epi32(c[0], _mm256_add_epi32(_mm256_mullo_epi32(c[1], vsy), _mm256_mullo_epi32(c[2], vsz)));
-      const __m256i zero_i = _mm256_setzero_si256();
-      __m256 k[8];
-      const __m256i rows[4] = {v, _mm256_add_epi32(v, vsy), _mm256_add_epi32(v, vsz),
-                               _mm256_add_epi32(v, _mm256_add_epi32(vsz, vsy))};
-      for (int r = 0; r < 4; ++r) {
-        split<T>(_mm256_mask_i32gather_epi32(zero_i, voxel_pairs, rows[r], candidate, 2), k[2 * r], k[2 * r + 1]);
-        if (!field.object) continue;
-        __m256 own_lo = _mm256_setzero_ps(), own_hi = own_lo;  // the object's own voxels
-        if (field.labels) {
-          // Eight-bit labels: the gather at voxel i holds labels i to i + 3 (walk_packet keeps i + 3 inside).
-          const __m256i pairs =
-              _mm256_mask_i32gather_epi32(zero_i, label_pairs, rows[r], candidate, std::is_same_v<L, uint8_t> ? 1 : 2);
-          const __m256i low = std::is_same_v<L, uint8_t> ? _mm256_set1_epi32(0xff) : _mm256_set1_epi32(0xffff);
-          const int shift = std::is_same_v<L, uint8_t> ? 8 : 16;
-          own_lo = _mm256_castsi256_ps(_mm256_cmpeq_epi32(_mm256_and_si256(pairs, low), object_label));
-          own_hi = _mm256_castsi256_ps(
-              _mm256_cmpeq_epi32(_mm256_and_si256(_mm256_srli_epi32(pairs, shift), low), object_label));
+      __m256i maybe = _mm256_setzero_si256();
+      CellCubics cubic;
+      if (nsurfaces == 1) {
+        cubic = cell_cubics(surfaces[0].field, surfaces[0].iso, c, e, d, t_in, t_out, candidate);
+        maybe = _mm256_andnot_si256(_mm256_castps_si256(cubic.one_side), candidate);
+      } else {
+        for (int i = 0; i < nsurfaces; ++i) {
+          const __m256i in_surface = _mm256_and_si256(candidate, mask_bits(surfaces[i].mask, index, candidate));
+          if (_mm256_testz_si256(in_surface, in_surface)) continue;
+          const CellCubics ci = cell_cubics(surfaces[i].field, surfaces[i].iso, c, e, d, t_in, t_out, in_surface);
+          maybe = _mm256_or_si256(maybe, _mm256_andnot_si256(_mm256_castps_si256(ci.one_side), in_surface));
         }
-        k[2 * r] = _mm256_blendv_ps(_mm256_min_ps(k[2 * r], floor), _mm256_add_ps(k[2 * r], lift), own_lo);
-        k[2 * r + 1] = _mm256_blendv_ps(_mm256_min_ps(k[2 * r + 1], floor), _mm256_add_ps(k[2 * r + 1], lift), own_hi);
       }
-      // intersection.h's cell_cubic, lane by lane.
-      __m256 rel[3], at[3], reach = _mm256_set1_ps(8.0f);
-      for (int a = 0; a < 3; ++a) {
-        rel[a] = _mm256_sub_ps(e[a], _mm256_cvtepi32_ps(c[a]));
-        at[a] = fmadd(t_in, d[a], rel[a]);
-        reach = _mm256_add_ps(reach, _mm256_add_ps(abs(rel[a]), abs(rel[a])));
-      }
-      __m256 l0[4], l1[4], largest = abs_iso;
-      for (int edge = 0; edge < 4; ++edge) {
-        const __m256 diff = _mm256_sub_ps(k[2 * edge + 1], k[2 * edge]);
-        l0[edge] = fmadd(diff, at[0], k[2 * edge]);
-        l1[edge] = _mm256_mul_ps(diff, d[0]);
-        largest = _mm256_max_ps(largest, _mm256_max_ps(abs(k[2 * edge]), abs(k[2 * edge + 1])));
-      }
-      __m256 q[2][3];
-      for (int f = 0; f < 2; ++f) {
-        const __m256 a0 = l0[2 * f], a1 = l1[2 * f];
-        const __m256 e0 = _mm256_sub_ps(l0[2 * f + 1], a0), e1 = _mm256_sub_ps(l1[2 * f + 1], a1);
-        q[f][0] = fmadd(e0, at[1], a0);
-        q[f][1] = fmadd(e1, at[1], fmadd(e0, d[1], a1));
-        q[f][2] = _mm256_mul_ps(e1, d[1]);
-      }
-      const __m256 f0 = _mm256_sub_ps(q[1][0], q[0][0]), f1 = _mm256_sub_ps(q[1][1], q[0][1]),
-                   f2 = _mm256_sub_ps(q[1][2], q[0][2]);
-      const __m256 k0 = _mm256_sub_ps(fmadd(f0, at[2], q[0][0]), viso);
-      const __m256 k1 = fmadd(f1, at[2], fmadd(f0, d[2], q[0][1]));
-      const __m256 k2 = fmadd(f2, at[2], fmadd(f1, d[2], q[0][2]));
-      const __m256 k3 = _mm256_mul_ps(f2, d[2]);
-      const __m256 len = _mm256_sub_ps(t_out, t_in), h = _mm256_mul_ps(len, third);
-      const __m256 b1 = fmadd(k1, h, k0);
-      const __m256 b2 = fmadd(fmadd(k2, len, k1), h, b1);
-      const __m256 end = fmadd(fmadd(fmadd(k3, len, k2), len, k1), len, k0);
-      const __m256 margin = _mm256_mul_ps(_mm256_mul_ps(margin_scale, _mm256_add_ps(largest, abs_iso)), reach);
-      const __m256 neg_margin = _mm256_sub_ps(zero, margin);
-      const __m256 above = _mm256_and_ps(_mm256_and_ps(_mm256_cmp_ps(k0, margin, _CMP_GT_OQ), _mm256_cmp_ps(b1, margin, _CMP_GT_OQ)),
-                                         _mm256_and_ps(_mm256_cmp_ps(b2, margin, _CMP_GT_OQ), _mm256_cmp_ps(end, margin, _CMP_GT_OQ)));
-      const __m256 below = _mm256_and_ps(
-          _mm256_and_ps(_mm256_cmp_ps(k0, neg_margin, _CMP_LT_OQ), _mm256_cmp_ps(b1, neg_margin, _CMP_LT_OQ)),
-          _mm256_and_ps(_mm256_cmp_ps(b2, neg_margin, _CMP_LT_OQ), _mm256_cmp_ps(end, neg_margin, _CMP_LT_OQ)));
-      __m256i maybe = _mm256_andnot_si256(_mm256_castps_si256(_mm256_or_ps(above, below)), candidate);
+
       // The commonest surface cell with a hit: a clear sign change over a cubic whose control points are in order,
       // so one crossing, which intersection.h's exact method would refine at once; refined here for all such lanes.
       __m256i refined = _mm256_setzero_si256();
-      if (roots && !_mm256_testz_si256(maybe, maybe)) {
-        const __m256 enters = _mm256_and_ps(_mm256_cmp_ps(k0, margin, _CMP_GT_OQ), _mm256_cmp_ps(end, neg_margin, _CMP_LT_OQ));
-        const __m256 leaves = _mm256_and_ps(_mm256_cmp_ps(k0, neg_margin, _CMP_LT_OQ), _mm256_cmp_ps(end, margin, _CMP_GT_OQ));
-        const __m256 rising = _mm256_and_ps(_mm256_and_ps(_mm256_cmp_ps(k0, b1, _CMP_LE_OQ), _mm256_cmp_ps(b1, b2, _CMP_LE_OQ)),
-                                            _mm256_cmp_ps(b2, end, _CMP_LE_OQ));
-        const __m256 falling = _mm256_and_ps(_mm256_and_ps(_mm256_cmp_ps(k0, b1, _CMP_GE_OQ), _mm256_cmp_ps(b1, b2, _CMP_GE_OQ)),
-                                             _mm256_cmp_ps(b2, end, _CMP_GE_OQ));
-        refined = _mm256_and_si256(maybe, _mm256_castps_si256(_mm256_or_ps(_mm256_and_ps(enters, falling),
-                                                                           _mm256_and_ps(leaves, rising))));
+      if (roots && nsurfaces == 1 && !_mm256_testz_si256(maybe, maybe)) {
+        const __m256 k0 = cubic.k0, b1 = cubic.b1, b2 = cubic.b2, end = cubic.end, margin = cubic.margin;
+        const __m256 neg_margin = _mm256_sub_ps(zero, margin);
+        const __m256 enters =
+            _mm256_and_ps(_mm256_cmp_ps(k0, margin, _CMP_GT_OQ), _mm256_cmp_ps(end, neg_margin, _CMP_LT_OQ));
+        const __m256 leaves =
+            _mm256_and_ps(_mm256_cmp_ps(k0, neg_margin, _CMP_LT_OQ), _mm256_cmp_ps(end, margin, _CMP_GT_OQ));
+        const __m256 rising =
+            _mm256_and_ps(_mm256_and_ps(_mm256_cmp_ps(k0, b1, _CMP_LE_OQ), _mm256_cmp_ps(b1, b2, _CMP_LE_OQ)),
+                          _mm256_cmp_ps(b2, end, _CMP_LE_OQ));
+        const __m256 falling =
+            _mm256_and_ps(_mm256_and_ps(_mm256_cmp_ps(k0, b1, _CMP_GE_OQ), _mm256_cmp_ps(b1, b2, _CMP_GE_OQ)),
+                          _mm256_cmp_ps(b2, end, _CMP_GE_OQ));
+        refined = _mm256_and_si256(
+            maybe, _mm256_castps_si256(_mm256_or_ps(_mm256_and_ps(enters, falling), _mm256_and_ps(leaves, rising))));
         maybe = _mm256_andnot_si256(refined, maybe);
       }
       const int refined_lanes = _mm256_movemask_ps(_mm256_castsi256_ps(refined));
@@ -356,7 +407,8 @@ uint32_t walk_packet_simd(const PacketLane* lanes, int count, const IBox& b, con
         _mm256_store_ps(tout_x, t_out);
         int ended = refined_lanes;
         if (refined_lanes) {
-          _mm256_store_ps(t_hit, _mm256_add_ps(t_in, refine_roots(k0, k1, k2, k3, len, end, _mm256_castsi256_ps(refined))));
+          _mm256_store_ps(t_hit, _mm256_add_ps(t_in, refine_roots(cubic.k0, cubic.k1, cubic.k2, cubic.k3, cubic.len,
+                                                                  cubic.end, _mm256_castsi256_ps(refined))));
           for (int r = refined_lanes; r; r &= r - 1) {
             const int lane = __builtin_ctz(static_cast<unsigned>(r));
             const int32_t cell[3] = {cx[0][lane], cx[1][lane], cx[2][lane]};
@@ -369,7 +421,8 @@ uint32_t walk_packet_simd(const PacketLane* lanes, int count, const IBox& b, con
           if (!visit(lane, cell, ix[lane], tin_x[lane], tout_x[lane])) ended |= 1 << lane;
         }
         if (ended) {
-          const __m256i bits = _mm256_and_si256(_mm256_set1_epi32(ended), _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128));
+          const __m256i bits =
+              _mm256_and_si256(_mm256_set1_epi32(ended), _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128));
           active = _mm256_andnot_si256(_mm256_cmpgt_epi32(bits, _mm256_setzero_si256()), active);
         }
       }
@@ -385,7 +438,8 @@ uint32_t walk_packet_simd(const PacketLane* lanes, int count, const IBox& b, con
                                                                     _mm256_and_si256(s2, index_step[2]))));
     __m256i outside = _mm256_setzero_si256();
     for (int a = 0; a < 3; ++a)
-      outside = _mm256_or_si256(outside, _mm256_or_si256(_mm256_cmpgt_epi32(lo[a], c[a]), _mm256_cmpgt_epi32(c[a], last[a])));
+      outside =
+          _mm256_or_si256(outside, _mm256_or_si256(_mm256_cmpgt_epi32(lo[a], c[a]), _mm256_cmpgt_epi32(c[a], last[a])));
     active = _mm256_andnot_si256(outside, active);
     t_in = _mm256_max_ps(t_out, t_in);
     // The stepped axis's next plane, from its own cell, sign and ray.
@@ -393,7 +447,8 @@ uint32_t walk_packet_simd(const PacketLane* lanes, int count, const IBox& b, con
     const __m256i up_sel = _mm256_blendv_epi8(_mm256_blendv_epi8(up[2], up[1], s1), up[0], s0);
     const __m256 e_sel = _mm256_blendv_ps(_mm256_blendv_ps(e[2], e[1], sel1), e[0], sel0);
     const __m256 inv_sel = _mm256_blendv_ps(_mm256_blendv_ps(inv[2], inv[1], sel1), inv[0], sel0);
-    const __m256 ahead = _mm256_mul_ps(_mm256_sub_ps(_mm256_cvtepi32_ps(_mm256_add_epi32(c_sel, up_sel)), e_sel), inv_sel);
+    const __m256 ahead =
+        _mm256_mul_ps(_mm256_sub_ps(_mm256_cvtepi32_ps(_mm256_add_epi32(c_sel, up_sel)), e_sel), inv_sel);
     t_next[0] = _mm256_blendv_ps(t_next[0], ahead, sel0);
     t_next[1] = _mm256_blendv_ps(t_next[1], ahead, sel1);
     t_next[2] = _mm256_blendv_ps(t_next[2], ahead, sel2);
@@ -403,34 +458,41 @@ uint32_t walk_packet_simd(const PacketLane* lanes, int count, const IBox& b, con
 #endif
 
 // The walks of lanes[0, count) into box b, each from its start cell (local_ray_start), with the cells' indices in
-// the caller's mask (index of cell c: sum over the axes of (c - origin) * stride), and the lanes that entered the box
-// as bits. visit(lane, cell, index, t_in, t_out) is called, in each lane's own order, for every cell whose bit is set
-// in `mask` and where `field`'s trilinear interpolant may cross `iso`; it returns false to end that lane's walk.
-// With `roots` (for the exact intersection), a cell whose crossing is certain and unique is refined in SIMD instead
-// and reported as hit(lane, cell, t), which ends the lane. The scalar path visits every masked cell.
+// the caller's masks (index of cell c: sum over the axes of (c - origin) * stride), and the lanes that entered the
+// box as bits. `mask` is the union of the surfaces' masks. visit(lane, cell, index, t_in, t_out) is called, in each
+// lane's own order, for every cell of `mask` where the trilinear interpolant of a surface whose mask holds the cell
+// may cross that surface's threshold; it returns false to end that lane's walk. With one surface and `roots` (for
+// the exact intersection), a cell whose crossing is certain and unique is refined in SIMD instead and reported as
+// hit(lane, cell, t), which ends the lane. The scalar path visits every cell of `mask`.
 template <class T, class L, class Visit, class Hit>
-uint32_t walk_packet(const PacketLane* lanes, int count, const IBox& b, const int32_t origin[3], const int32_t stride[3],
-                     const uint64_t* mask, const PacketField<T, L>& field, float iso, bool roots, Visit&& visit,
-                     Hit&& hit) {
+uint32_t walk_packet(const PacketLane* lanes, int count, const IBox& b, const int32_t origin[3],
+                     const int32_t stride[3], const uint64_t* mask, const PacketSurface<T, L>* surfaces,
+                     int nsurfaces, bool roots, Visit&& visit, Hit&& hit) {
 #ifdef VE_PACKET_SIMD
   if constexpr (packet_simd_scan<T> && packet_simd_labels<L>) {
     // 32-bit voxel offsets, and the eight-bit labels' gathers (which read two labels past the pair) in bounds.
-    const int64_t last = b.hi[0] + b.hi[1] * field.sy + b.hi[2] * field.sz;
-    if (field.voxels < (int64_t{1} << 31) && (!field.labels || last + 2 < field.voxels))
-      return walk_packet_simd(lanes, count, b, origin, stride, mask, field, iso, roots, visit, hit);
+    bool fits = true;
+    for (int i = 0; i < nsurfaces; ++i) {
+      const PacketField<T, L>& f = surfaces[i].field;
+      const int64_t last = b.hi[0] + b.hi[1] * f.sy + b.hi[2] * f.sz;
+      fits = fits && f.voxels < (int64_t{1} << 31) && (!f.labels || last + 2 < f.voxels);
+    }
+    if (fits) return walk_packet_simd(lanes, count, b, origin, stride, mask, surfaces, nsurfaces, roots, visit, hit);
   }
 #endif
-  (void)field, (void)iso, (void)roots, (void)hit;
+  (void)surfaces, (void)nsurfaces, (void)roots, (void)hit;
   uint32_t started = 0;
   for (int lane = 0; lane < count; ++lane) {
     int32_t c[3];
     if (!local_ray_start(*lanes[lane].ray, b, lanes[lane].face_axis, lanes[lane].face_side, c)) continue;
     started |= 1u << lane;
-    const int32_t index0 = (c[0] - origin[0]) * stride[0] + (c[1] - origin[1]) * stride[1] + (c[2] - origin[2]) * stride[2];
-    walk_cells_indexed(*lanes[lane].ray, b, c, stride, index0, [&](const int32_t* cell, int32_t index, float t_in, float t_out) {
-      if (!((mask[index >> 6] >> (index & 63)) & 1)) return true;
-      return visit(lane, cell, index, t_in, t_out);
-    });
+    const int32_t index0 =
+        (c[0] - origin[0]) * stride[0] + (c[1] - origin[1]) * stride[1] + (c[2] - origin[2]) * stride[2];
+    walk_cells_indexed(*lanes[lane].ray, b, c, stride, index0,
+                       [&](const int32_t* cell, int32_t index, float t_in, float t_out) {
+                         if (!((mask[index >> 6] >> (index & 63)) & 1)) return true;
+                         return visit(lane, cell, index, t_in, t_out);
+                       });
   }
   return started;
 }

@@ -28,41 +28,71 @@ template <class T>
 struct Scene {
   int nx, ny, nz;
   std::vector<T> scan;
-  // An object of the label volume (masked or lifted, with or without labels), or the scan itself.
-  bool object = false;
   std::vector<uint8_t> labels;
-  ObjectFieldView view;
+  // One surface: an object of the label volume (masked or lifted, with or without labels) or the scan itself, its
+  // threshold and its cells.
+  struct Surface {
+    bool object = false;
+    ObjectFieldView view;
+    float iso = 0;
+    std::vector<uint64_t> mask;
+    bool has(int32_t index) const { return (mask[static_cast<std::size_t>(index >> 6)] >> (index & 63)) & 1; }
+  };
+  std::vector<Surface> surfaces;
+  std::vector<uint64_t> mask;  // the union
   IBox box;
   int32_t stride[3];
-  std::vector<uint64_t> mask;
   int32_t index_of(const int32_t c[3]) const {
     return (c[0] - box.lo[0]) * stride[0] + (c[1] - box.lo[1]) * stride[1] + (c[2] - box.lo[2]) * stride[2];
   }
   FieldSampler<T, uint8_t> sampler() const {
     return FieldSampler<T, uint8_t>(scan.data(), labels.empty() ? nullptr : labels.data(), {nx, ny, nz});
   }
-  void corners(const int32_t c[3], float out[8]) const { sampler().corners(object ? &view : nullptr, c[0], c[1], c[2], out); }
-  PacketField<T, uint8_t> field() const {
-    PacketField<T, uint8_t> f;
-    f.scan = scan.data();
-    f.sy = nx;
-    f.sz = int64_t(nx) * ny;
-    f.voxels = f.sz * nz;
-    f.object = object;
-    f.labels = labels.empty() ? nullptr : labels.data();
-    f.label = view.label;
-    f.lift = view.kind == FieldKind::Lifted ? view.offset : 0.0f;
-    f.floor = view.floor;
-    return f;
+  void corners(const Surface& f, const int32_t c[3], float out[8]) const {
+    sampler().corners(f.object ? &f.view : nullptr, c[0], c[1], c[2], out);
+  }
+  std::vector<PacketSurface<T, uint8_t>> packet_surfaces() const {
+    std::vector<PacketSurface<T, uint8_t>> out;
+    for (const Surface& f : surfaces) {
+      PacketSurface<T, uint8_t> p;
+      p.mask = f.mask.data();
+      p.iso = f.iso;
+      p.field.scan = scan.data();
+      p.field.sy = nx;
+      p.field.sz = int64_t(nx) * ny;
+      p.field.voxels = p.field.sz * nz;
+      p.field.object = f.object;
+      p.field.labels = labels.empty() ? nullptr : labels.data();
+      p.field.label = f.view.label;
+      p.field.lift = f.view.kind == FieldKind::Lifted ? f.view.offset : 0.0f;
+      p.field.floor = f.view.floor;
+      out.push_back(p);
+    }
+    return out;
+  }
+  // The first crossing of any surface in the cell, as the renderer's scalar casters find it.
+  std::optional<float> first_crossing(const Ray<float>& r, const int32_t c[3], int32_t index, float t_in, float t_out,
+                                      Intersection method) const {
+    std::optional<float> best;
+    for (const Surface& f : surfaces) {
+      if (!f.has(index)) continue;
+      float k[8];
+      corners(f, c, k);
+      const CellRay<float> cr{{r.e[0] - c[0], r.e[1] - c[1], r.e[2] - c[2]}, {r.d[0], r.d[1], r.d[2]}};
+      const auto t = intersect_cell<float>(k, f.iso, cr, t_in, t_out, method);
+      if (t && (!best || *t < *best)) best = t;
+    }
+    return best;
   }
 };
 
 // A smooth field with its iso-surface through the box, quantized to the scan type, so that many cells have corners
 // within a unit or two of the threshold (the packet's rounding margin is exercised).
-// With `object`, label 3 covers a random ball (the rest random labels), and the object is masked or lifted, with its
-// floor below, at or above the threshold.
+// With `object`, label 3 covers a random ball (the rest random labels), and the surface is that object, masked or
+// lifted, with its floor below, at or above the threshold; with `second`, the scan's own surface 150 above the
+// threshold is a second surface.
 template <class T>
-Scene<T> make_scene(std::mt19937& rng, float iso, int object) {
+Scene<T> make_scene(std::mt19937& rng, float iso, int object, bool second = false) {
   Scene<T> s;
   s.nx = 21, s.ny = 17, s.nz = 19;
   s.scan.resize(static_cast<std::size_t>(s.nx * s.ny * s.nz));
@@ -71,17 +101,19 @@ Scene<T> make_scene(std::mt19937& rng, float iso, int object) {
   for (int z = 0; z < s.nz; ++z)
     for (int y = 0; y < s.ny; ++y)
       for (int x = 0; x < s.nx; ++x) {
-        const double v = iso + 300 * std::sin(fx * x + ph) * std::cos(fy * y) + 200 * std::sin(fz * z - ph) +
-                         40 * (u(rng) - 0.5);
+        const double v =
+            iso + 300 * std::sin(fx * x + ph) * std::cos(fy * y) + 200 * std::sin(fz * z - ph) + 40 * (u(rng) - 0.5);
         s.scan[static_cast<std::size_t>(x + s.nx * (y + s.ny * z))] = static_cast<T>(std::lround(v));
       }
+  typename Scene<T>::Surface first;
+  first.iso = iso;
   if (object) {
-    s.object = true;
-    s.view.label = 3;
-    s.view.kind = object == 1 ? FieldKind::Masked : FieldKind::Lifted;
-    s.view.offset = object == 1 ? 0.0f : 150.0f;
+    first.object = true;
+    first.view.label = 3;
+    first.view.kind = object == 1 ? FieldKind::Masked : FieldKind::Lifted;
+    first.view.offset = object == 1 ? 0.0f : 150.0f;
     const double f = u(rng);
-    s.view.floor = iso + (f < 0.3 ? -20.0f : (f < 0.5 ? 0.0f : 100.0f));
+    first.view.floor = iso + (f < 0.3 ? -20.0f : (f < 0.5 ? 0.0f : 100.0f));
     if (object < 3) {  // 3: an object without a label volume
       s.labels.resize(s.scan.size());
       const double cx = s.nx * u(rng), cy = s.ny * u(rng), cz = s.nz * u(rng), r = 4 + 6 * u(rng);
@@ -89,9 +121,16 @@ Scene<T> make_scene(std::mt19937& rng, float iso, int object) {
         for (int y = 0; y < s.ny; ++y)
           for (int x = 0; x < s.nx; ++x) {
             const bool in = (x - cx) * (x - cx) + (y - cy) * (y - cy) + (z - cz) * (z - cz) < r * r;
-            s.labels[static_cast<std::size_t>(x + s.nx * (y + s.ny * z))] = in ? 3 : static_cast<uint8_t>(rng() % 3 == 0 ? 4 : 0);
+            s.labels[static_cast<std::size_t>(x + s.nx * (y + s.ny * z))] =
+                in ? 3 : static_cast<uint8_t>(rng() % 3 == 0 ? 4 : 0);
           }
     }
+  }
+  s.surfaces.push_back(first);
+  if (second) {
+    typename Scene<T>::Surface organ;
+    organ.iso = iso + 150;
+    s.surfaces.push_back(organ);
   }
   std::uniform_int_distribution<int> start(0, 6), extent(3, 12);
   const int size[3] = {s.nx, s.ny, s.nz};
@@ -102,21 +141,26 @@ Scene<T> make_scene(std::mt19937& rng, float iso, int object) {
   const int ex = s.box.hi[0] - s.box.lo[0], ey = s.box.hi[1] - s.box.lo[1];
   s.stride[0] = 1, s.stride[1] = ex, s.stride[2] = ex * ey;
   const int cells = ex * ey * (s.box.hi[2] - s.box.lo[2]);
-  s.mask.assign(static_cast<std::size_t>((cells + 63) / 64), 0);
-  for (int32_t z = s.box.lo[2]; z < s.box.hi[2]; ++z)
-    for (int32_t y = s.box.lo[1]; y < s.box.hi[1]; ++y)
-      for (int32_t x = s.box.lo[0]; x < s.box.hi[0]; ++x) {
-        const int32_t c[3] = {x, y, z};
-        float k[8];
-        s.corners(c, k);
-        float lo = k[0], hi = k[0];
-        if (rng() % 16 == 0) lo = hi = iso;  // now and then a cell in the mask without a crossing
-        for (float v : k) lo = std::min(lo, v), hi = std::max(hi, v);
-        if (lo <= iso && iso <= hi) {
-          const int32_t i = s.index_of(c);
-          s.mask[static_cast<std::size_t>(i >> 6)] |= uint64_t{1} << (i & 63);
+  const std::size_t words = static_cast<std::size_t>((cells + 63) / 64);
+  s.mask.assign(words, 0);
+  for (auto& f : s.surfaces) {
+    f.mask.assign(words, 0);
+    for (int32_t z = s.box.lo[2]; z < s.box.hi[2]; ++z)
+      for (int32_t y = s.box.lo[1]; y < s.box.hi[1]; ++y)
+        for (int32_t x = s.box.lo[0]; x < s.box.hi[0]; ++x) {
+          const int32_t c[3] = {x, y, z};
+          float k[8];
+          s.corners(f, c, k);
+          float lo = k[0], hi = k[0];
+          if (rng() % 16 == 0) lo = hi = f.iso;  // now and then a cell in the mask without a crossing
+          for (float v : k) lo = std::min(lo, v), hi = std::max(hi, v);
+          if (lo <= f.iso && f.iso <= hi) {
+            const int32_t i = s.index_of(c);
+            f.mask[static_cast<std::size_t>(i >> 6)] |= uint64_t{1} << (i & 63);
+            s.mask[static_cast<std::size_t>(i >> 6)] |= uint64_t{1} << (i & 63);
+          }
         }
-      }
+  }
   return s;
 }
 
@@ -146,18 +190,18 @@ Ray<float> random_ray(std::mt19937& rng, const IBox& b) {
 // The scalar reference: every masked cell of each lane's walk, and where the exact intersection first hits.
 // What a run of packets did, for the tests' expectations.
 struct PacketCounts {
-  int hits = 0;         // lanes with a hit
-  int skipped = 0;      // masked cells the SIMD test passed over
-  int simd_roots = 0;   // hits refined in SIMD
-  int missed_box = 0;   // lanes whose ray misses the box
-  float worst_root = 0; // the largest root difference as a share of its tolerance
+  int hits = 0;          // lanes with a hit
+  int skipped = 0;       // masked cells the SIMD test passed over
+  int simd_roots = 0;    // hits refined in SIMD
+  int missed_box = 0;    // lanes whose ray misses the box
+  float worst_root = 0;  // the largest root difference as a share of its tolerance
 };
 
 // Eight lanes with the faces a raster would give them (now and then none, or a wrong one, as at the raster's
 // margins), walked as a packet and one by one with walk_cells_indexed from local_ray_start, both intersecting with
 // intersection.h.
 template <class T>
-void check_packets(std::mt19937& rng, const Scene<T>& s, float iso, Intersection method, PacketCounts& counts) {
+void check_packets(std::mt19937& rng, const Scene<T>& s, Intersection method, PacketCounts& counts) {
   std::vector<Ray<float>> rays(kPacketLanes);
   std::vector<PacketLane> lanes(kPacketLanes);
   for (int l = 0; l < kPacketLanes; ++l) {
@@ -173,13 +217,9 @@ void check_packets(std::mt19937& rng, const Scene<T>& s, float iso, Intersection
     lanes[static_cast<std::size_t>(l)] = {&r, face, side};
   }
   const int count = 1 + static_cast<int>(rng() % kPacketLanes);
-  auto first_hit = [&](int lane, const int32_t* c, float t_in, float t_out, std::optional<float>& hit) {
+  auto first_hit = [&](int lane, const int32_t* c, int32_t index, float t_in, float t_out, std::optional<float>& hit) {
     if (!(t_out > t_in)) return true;
-    float k[8];
-    s.corners(c, k);
-    const Ray<float>& r = rays[static_cast<std::size_t>(lane)];
-    const CellRay<float> cr{{r.e[0] - c[0], r.e[1] - c[1], r.e[2] - c[2]}, {r.d[0], r.d[1], r.d[2]}};
-    hit = intersect_cell<float>(k, iso, cr, t_in, t_out, method);
+    hit = s.first_crossing(rays[static_cast<std::size_t>(lane)], c, index, t_in, t_out, method);
     return !hit;
   };
   std::vector<std::vector<CellVisit>> expected(kPacketLanes), got(kPacketLanes);
@@ -193,20 +233,22 @@ void check_packets(std::mt19937& rng, const Scene<T>& s, float iso, Intersection
       continue;
     }
     expected_started |= 1u << l;
-    walk_cells_indexed(*lane.ray, s.box, c, s.stride, s.index_of(c),
-                       [&](const int32_t* cell, int32_t index, float t_in, float t_out) {
-                         if (!((s.mask[static_cast<std::size_t>(index >> 6)] >> (index & 63)) & 1)) return true;
-                         expected[static_cast<std::size_t>(l)].push_back({{cell[0], cell[1], cell[2]}, index, t_in, t_out});
-                         return first_hit(l, cell, t_in, t_out, expected_hit[static_cast<std::size_t>(l)]);
-                       });
+    walk_cells_indexed(
+        *lane.ray, s.box, c, s.stride, s.index_of(c), [&](const int32_t* cell, int32_t index, float t_in, float t_out) {
+          if (!((s.mask[static_cast<std::size_t>(index >> 6)] >> (index & 63)) & 1)) return true;
+          expected[static_cast<std::size_t>(l)].push_back({{cell[0], cell[1], cell[2]}, index, t_in, t_out});
+          return first_hit(l, cell, index, t_in, t_out, expected_hit[static_cast<std::size_t>(l)]);
+        });
   }
   std::vector<int> refined(kPacketLanes, 0);
+  const auto surfaces = s.packet_surfaces();
   const uint32_t started = walk_packet(
-      lanes.data(), count, s.box, s.box.lo, s.stride, s.mask.data(), s.field(), iso, method == Intersection::Exact,
+      lanes.data(), count, s.box, s.box.lo, s.stride, s.mask.data(), surfaces.data(), static_cast<int>(surfaces.size()),
+      method == Intersection::Exact,
       [&](int lane, const int32_t* cell, int32_t index, float t_in, float t_out) {
         EXPECT_LT(lane, count);
         got[static_cast<std::size_t>(lane)].push_back({{cell[0], cell[1], cell[2]}, index, t_in, t_out});
-        return first_hit(lane, cell, t_in, t_out, got_hit[static_cast<std::size_t>(lane)]);
+        return first_hit(lane, cell, index, t_in, t_out, got_hit[static_cast<std::size_t>(lane)]);
       },
       [&](int lane, const int32_t* cell, float t) {
         EXPECT_LT(lane, count);
@@ -226,12 +268,9 @@ void check_packets(std::mt19937& rng, const Scene<T>& s, float iso, Intersection
     std::size_t j = 0;
     for (const CellVisit& v : have) {
       while (j < want.size() && !(want[j] == v)) {
-        float k[8];
-        s.corners(want[j].c, k);
-        const Ray<float>& r = rays[static_cast<std::size_t>(l)];
-        const CellRay<float> cr{{r.e[0] - want[j].c[0], r.e[1] - want[j].c[1], r.e[2] - want[j].c[2]},
-                                {r.d[0], r.d[1], r.d[2]}};
-        EXPECT_FALSE(intersect_cell<float>(k, iso, cr, want[j].t_in, want[j].t_out, method).has_value())
+        EXPECT_FALSE(s.first_crossing(rays[static_cast<std::size_t>(l)], want[j].c, want[j].index, want[j].t_in,
+                                      want[j].t_out, method)
+                         .has_value())
             << "the packet passed over a cell with a crossing";
         ++j;
         ++counts.skipped;
@@ -260,25 +299,28 @@ void check_packets(std::mt19937& rng, const Scene<T>& s, float iso, Intersection
 }
 
 template <class T>
-PacketCounts run_packets(float offset, int object = 0) {
+PacketCounts run_packets(float offset, int object = 0, bool second = false) {
   std::mt19937 rng(20261217);
   PacketCounts counts;
   for (int scene = 0; scene < 40; ++scene) {
     const float iso = offset + ((scene % 3 == 0) ? -500.0f : (scene % 3 == 1 ? 99.5f : 0.0f));
-    const Scene<T> s = make_scene<T>(rng, iso, object);
+    const Scene<T> s = make_scene<T>(rng, iso, object, second);
     for (int packet = 0; packet < 60; ++packet)
-      check_packets(rng, s, iso, packet % 4 == 3 ? Intersection::Linear : Intersection::Exact, counts);
+      check_packets(rng, s, packet % 4 == 3 ? Intersection::Linear : Intersection::Exact, counts);
   }
   return counts;
 }
 
 // With SIMD the test must have exercised every path: cells passed over, roots refined, lanes started the scalar way.
-void expect_exercised(const PacketCounts& c, int minimum) {
+void expect_exercised(const PacketCounts& c, int minimum, bool roots = true) {
   EXPECT_GT(c.hits, minimum);
   EXPECT_GT(c.missed_box, 10);
 #ifdef VE_PACKET_SIMD
   EXPECT_GT(c.skipped, minimum);
-  EXPECT_GT(c.simd_roots, minimum / 2);
+  if (roots)
+    EXPECT_GT(c.simd_roots, minimum / 2);
+  else
+    EXPECT_EQ(c.simd_roots, 0);  // several surfaces: every hit from the scalar visit
 #endif
 }
 
@@ -321,8 +363,9 @@ TEST(PacketWalk, StartCellsAreLocalRayStarts) {
       }
       const bool aimed = rng() % 4 != 0;  // at a lattice point of the box: an integer direction from a lattice eye
       for (int a = 0; a < 3; ++a) {
-        d[a] = aimed ? b.lo[a] + static_cast<int>(rng() % static_cast<unsigned>(b.hi[a] - b.lo[a] + 1)) - std::floor(e[a])
-                     : small(rng);
+        d[a] = aimed
+                   ? b.lo[a] + static_cast<int>(rng() % static_cast<unsigned>(b.hi[a] - b.lo[a] + 1)) - std::floor(e[a])
+                   : small(rng);
         len += d[a] * d[a];
       }
       if (len == 0) d[0] = len = 1;
@@ -348,7 +391,8 @@ TEST(PacketWalk, StartCellsAreLocalRayStarts) {
         // An entry point exactly on a plane of another axis, where the ray's direction picks the cell.
         if (a != lanes[l].face_axis && lanes[l].face_axis >= 0) {
           const float t = ((lanes[l].face_side ? float(b.hi[lanes[l].face_axis]) : float(b.lo[lanes[l].face_axis])) -
-                           rays[l].e[lanes[l].face_axis]) * rays[l].inv[lanes[l].face_axis];
+                           rays[l].e[lanes[l].face_axis]) *
+                          rays[l].inv[lanes[l].face_axis];
           const float p = rays[l].e[a] + t * rays[l].d[a];
           if (p == std::floor(p) && rays[l].d[a] != 0) ++boundary_cases;
         }
@@ -359,6 +403,13 @@ TEST(PacketWalk, StartCellsAreLocalRayStarts) {
   EXPECT_GT(boundary_cases, 500);
 }
 #endif
+
+TEST(PacketWalk, SeveralSurfacesVisitWhatTheScalarWalkNeeds) {
+  for (int object = 0; object <= 2; ++object) {  // the scan at two thresholds, the scan and a masked or lifted object
+    SCOPED_TRACE(object);
+    expect_exercised(run_packets<int16_t>(0.0f, object, true), 500, false);
+  }
+}
 
 TEST(PacketWalk, OtherScansWalkLaneByLane) {
   const PacketCounts c = run_packets<float>(0.0f);

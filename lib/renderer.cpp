@@ -627,29 +627,23 @@ struct Engine {
       end_ray(x, y, done_before);
       return hit ? Visit::Hit : Visit::Blank;
     };
-    // Without EST the pixels' order does not matter (a cast changes only its own pixel): one surface's local rays
-    // go in packets of eight (packet_walk.h), through the same cells to the same hits. Not for artificial fields,
-    // which are sampled out of line anyway.
-    const bool packets = !R.options.est && nact == 1 && mask == (1u << act[0].index) &&
-                         (!R.surfaces[static_cast<std::size_t>(act[0].index)].tree ||
-                          R.surfaces[static_cast<std::size_t>(act[0].index)].view.kind != FieldKind::Volume);
+    // Without EST the pixels' order does not matter (a cast changes only its own pixel): the local rays go in
+    // packets of eight (packet_walk.h), through the same cells to the same hits. Not for artificial fields, which
+    // are sampled out of line anyway.
+    bool packets = !R.options.est;
+    for (int i = 0; i < nact; ++i) {
+      const SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(act[i].index)];
+      packets = packets && (!s.tree || s.view.kind != FieldKind::Volume);
+    }
     PacketBatch batch;
+    PacketSurface<T, L> surfaces[Scene::kMaxSurfaces];
+    if (packets) packet_surfaces(act, nact, surfaces);
     auto flush = [&] {
-      if (batch.count >= kMinPacketRays) {
-        // The packet finds its lanes' start cells itself, and says which rays entered the box.
-        for (uint32_t started = trace_packet(batch, box, m, act[0], combined); started; started &= started - 1) {
-          ++sc.local_rays;
-          ++out.rays[static_cast<std::size_t>(batch.px[std::countr_zero(started)])];
-        }
-      } else {
-        for (int l = 0; l < batch.count; ++l) {
-          int32_t start[3];
-          if (!local_ray_start(*batch.lanes[l].ray, box, batch.lanes[l].face_axis, batch.lanes[l].face_side, start))
-            continue;
-          ++sc.local_rays;
-          ++out.rays[static_cast<std::size_t>(batch.px[l])];
-          local_ray(batch.px[l], *batch.lanes[l].ray, box, start, m, act, nact, combined);
-        }
+      // The packet finds its lanes' start cells itself, and says which rays entered the box. Even a packet of one
+      // lane costs fewer instructions than the scalar local ray (its root refinement).
+      for (uint32_t started = trace_packet(batch, box, m, act, surfaces, nact, combined); started; started &= started - 1) {
+        ++sc.local_rays;
+        ++out.rays[static_cast<std::size_t>(batch.px[std::countr_zero(started)])];
       }
       for (int l = 0; l < batch.count; ++l) end_ray(batch.x[l], batch.y[l], batch.done_before[l]);
       batch.count = 0;
@@ -707,42 +701,57 @@ struct Engine {
     }
   }
 
-  // Up to eight local rays of one macro-cell, traced together. The last few of a macro-cell go one by one: a packet
-  // of one or two lanes costs more than their scalar walks.
-  static constexpr int kMinPacketRays = 3;
+  // Up to eight local rays of one macro-cell, traced together.
   struct PacketBatch {
     PacketLane lanes[kPacketLanes];
     int x[kPacketLanes], y[kPacketLanes], px[kPacketLanes];
     uint16_t done_before[kPacketLanes];
     int count = 0;
   };
+  // The packets' view of the macro-cell's surfaces.
+  void packet_surfaces(const ActiveSurface* act, int nact, PacketSurface<T, L>* surfaces) const {
+    for (int i = 0; i < nact; ++i) {
+      const SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(act[i].index)];
+      PacketSurface<T, L>& ps = surfaces[i];
+      ps.mask = act[i].bits;
+      ps.iso = s.threshold;
+      ps.field.scan = sampler.scan;
+      ps.field.sy = sampler.sy;
+      ps.field.sz = sampler.sz;
+      ps.field.voxels = sampler.size[0] * sampler.size[1] * sampler.size[2];
+      if (!s.tree) continue;
+      ps.field.object = true;
+      ps.field.labels = sampler.labels;
+      ps.field.label = s.view.label;
+      ps.field.lift = s.view.kind == FieldKind::Lifted ? s.view.offset : 0.0f;
+      ps.field.floor = s.view.floor;
+    }
+  }
   // The rays of `batch` that entered the box, as bits.
-  uint32_t trace_packet(const PacketBatch& batch, const IBox& box, const Int3& m, const ActiveSurface& a,
-                        const uint64_t* combined) {
-    const int si = a.index;
-    SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(si)];
+  uint32_t trace_packet(PacketBatch& batch, const IBox& box, const Int3& m, const ActiveSurface* act,
+                        const PacketSurface<T, L>* surfaces, int nact, const uint64_t* combined) {
     const int32_t origin[3] = {m[0] * n, m[1] * n, m[2] * n}, strides[3] = {1, n, n * n};
-    PacketField<T, L> field;
-    field.scan = sampler.scan;
-    field.sy = sampler.sy;
-    field.sz = sampler.sz;
-    field.voxels = sampler.size[0] * sampler.size[1] * sampler.size[2];
-    bool any_hit = false;  // single_surface_cell's; the packet's callers take each pixel's outcome from its state
+    bool any_hit = false;  // the cell visits'; the packet's callers take each pixel's outcome from its state
+    const bool roots = R.options.intersection == Intersection::Exact;
+    if (nact > 1)
+      return walk_packet(
+          batch.lanes, batch.count, box, origin, strides, combined, surfaces, nact, false,
+          [&](int lane, const int32_t* c, int32_t bit, float t_in, float t_out) {
+            PixelState& p = R.pixels[static_cast<std::size_t>(batch.px[lane])];
+            return surface_cell(batch.px[lane], p, *batch.lanes[lane].ray, c, t_in, t_out, bit, act, nact, any_hit);
+          },
+          [](int, const int32_t*, float) {});
+    const int si = act[0].index;
+    SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(si)];
     auto trace = [&](auto&& corners) {
       return walk_packet(
-          batch.lanes, batch.count, box, origin, strides, combined, field, s.threshold,
-          R.options.intersection == Intersection::Exact,
+          batch.lanes, batch.count, box, origin, strides, combined, surfaces, 1, roots,
           [&](int lane, const int32_t* c, int32_t, float t_in, float t_out) {
             return single_surface_cell(batch.px[lane], s, si, *batch.lanes[lane].ray, c, t_in, t_out, corners, any_hit);
           },
           [&](int lane, const int32_t* c, float t) { composite(batch.px[lane], s, si, t, c, *batch.lanes[lane].ray); });
     };
     if (!s.tree) return trace([&](const int32_t* c, float* cc) { sampler.organ_corners(c[0], c[1], c[2], cc); });
-    field.object = true;
-    field.labels = sampler.labels;
-    field.label = s.view.label;
-    field.lift = s.view.kind == FieldKind::Lifted ? s.view.offset : 0.0f;
-    field.floor = s.view.floor;
     return trace([&](const int32_t* c, float* cc) { sampler.corners(&s.view, c[0], c[1], c[2], cc); });
   }
 
