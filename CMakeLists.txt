@@ -39,6 +39,11 @@ if(VE_ARCH STREQUAL "auto")
 elseif(NOT VE_ARCH STREQUAL "baseline")
   add_compile_options(-march=${VE_ARCH})
 endif()
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  # Without AVX, GCC notes that the footprint's 32-byte vector lambdas would pass vectors differently from AVX code;
+  # they never cross a translation unit, so the note (an error under -Werror) says nothing here.
+  add_compile_options(-Wno-psabi)
+endif()
 # Link only the shared libraries a binary uses: OpenImageIO pulls in a large dependency tree whose relocation costs
 # every process a noticeable start-up time, and most tests and tools never touch images.
 add_link_options(-Wl,--as-needed)

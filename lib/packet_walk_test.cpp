@@ -315,6 +315,7 @@ PacketCounts run_packets(float offset, int object = 0, bool second = false) {
 void expect_exercised(const PacketCounts& c, int minimum, bool roots = true) {
   EXPECT_GT(c.hits, minimum);
   EXPECT_GT(c.missed_box, 10);
+  (void)roots;
 #ifdef VE_PACKET_SIMD
   EXPECT_GT(c.skipped, minimum);
   if (roots)
