@@ -10,8 +10,8 @@
 // tolerance. Every other masked cell goes to the caller's scalar visit, which intersects it exactly as a single
 // local ray would. So the packet decides no hit or miss differently from the scalar caster.
 //
-// The SIMD walk needs AVX2, a 16-bit scan and (for objects) 8- or 16-bit labels; otherwise (or with a scan of 2^31
-// voxels or more) each lane is walked on its own with walk_cells_indexed, with the same visits.
+// The SIMD walk needs AVX2, an 8- or 16-bit scan and (for objects) 8- or 16-bit labels; otherwise (or with a scan of
+// 2^31 voxels or more) each lane is walked on its own with walk_cells_indexed, with the same visits.
 #pragma once
 #include <cstdint>
 #include <limits>
@@ -35,7 +35,8 @@ struct PacketLane {
 };
 
 template <class T>
-constexpr bool packet_simd_scan = std::is_same_v<T, int16_t> || std::is_same_v<T, uint16_t>;
+constexpr bool packet_simd_scan = std::is_same_v<T, int16_t> || std::is_same_v<T, uint16_t> ||
+                                   std::is_same_v<T, int8_t> || std::is_same_v<T, uint8_t>;
 template <class L>
 constexpr bool packet_simd_labels = std::is_same_v<L, uint8_t> || std::is_same_v<L, uint16_t>;
 
@@ -66,13 +67,19 @@ inline __m256 abs(__m256 v) { return _mm256_andnot_ps(_mm256_set1_ps(-0.0f), v);
 inline __m256 fmadd(__m256 a, __m256 b, __m256 c) { return _mm256_fmadd_ps(a, b, c); }
 template <class T>
 inline void split(__m256i pairs, __m256& lo, __m256& hi) {
-  // A 32-bit gather at voxel i holds voxels i (low half) and i + 1 (high half).
+  // A 32-bit gather at voxel i holds voxels i (lowest) and i + 1 (next); 8-bit scans also two more voxels above.
   if constexpr (std::is_same_v<T, int16_t>) {
     lo = _mm256_cvtepi32_ps(_mm256_srai_epi32(_mm256_slli_epi32(pairs, 16), 16));
     hi = _mm256_cvtepi32_ps(_mm256_srai_epi32(pairs, 16));
-  } else {
+  } else if constexpr (std::is_same_v<T, uint16_t>) {
     lo = _mm256_cvtepi32_ps(_mm256_and_si256(pairs, _mm256_set1_epi32(0xffff)));
     hi = _mm256_cvtepi32_ps(_mm256_srli_epi32(pairs, 16));
+  } else if constexpr (std::is_same_v<T, int8_t>) {
+    lo = _mm256_cvtepi32_ps(_mm256_srai_epi32(_mm256_slli_epi32(pairs, 24), 24));
+    hi = _mm256_cvtepi32_ps(_mm256_srai_epi32(_mm256_slli_epi32(pairs, 16), 24));
+  } else {
+    lo = _mm256_cvtepi32_ps(_mm256_and_si256(pairs, _mm256_set1_epi32(0xff)));
+    hi = _mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srli_epi32(pairs, 8), _mm256_set1_epi32(0xff)));
   }
 }
 
@@ -175,7 +182,8 @@ inline CellCubics cell_cubics(const PacketField<T, L>& field, float iso, const _
   const __m256i rows[4] = {v, _mm256_add_epi32(v, vsy), _mm256_add_epi32(v, vsz),
                            _mm256_add_epi32(v, _mm256_add_epi32(vsz, vsy))};
   for (int r = 0; r < 4; ++r) {
-    split<T>(_mm256_mask_i32gather_epi32(zero_i, voxel_pairs, rows[r], candidate, 2), k[2 * r], k[2 * r + 1]);
+    split<T>(_mm256_mask_i32gather_epi32(zero_i, voxel_pairs, rows[r], candidate, sizeof(T)), k[2 * r],
+             k[2 * r + 1]);
     if (!field.object) continue;
     __m256 own_lo = _mm256_setzero_ps(), own_hi = own_lo;  // the object's own voxels
     if (field.labels) {
@@ -470,12 +478,14 @@ uint32_t walk_packet(const PacketLane* lanes, int count, const IBox& b, const in
                      int nsurfaces, bool roots, Visit&& visit, Hit&& hit) {
 #ifdef VE_PACKET_SIMD
   if constexpr (packet_simd_scan<T> && packet_simd_labels<L>) {
-    // 32-bit voxel offsets, and the eight-bit labels' gathers (which read two labels past the pair) in bounds.
+    // 32-bit voxel offsets, and the gathers of eight-bit scans and labels (which read two voxels past the pair) in
+    // bounds.
     bool fits = true;
     for (int i = 0; i < nsurfaces; ++i) {
       const PacketField<T, L>& f = surfaces[i].field;
       const int64_t last = b.hi[0] + b.hi[1] * f.sy + b.hi[2] * f.sz;
-      fits = fits && f.voxels < (int64_t{1} << 31) && (!f.labels || last + 2 < f.voxels);
+      const bool narrow = sizeof(T) == 1 || (f.labels && sizeof(L) == 1);
+      fits = fits && f.voxels < (int64_t{1} << 31) && (!narrow || last + 2 < f.voxels);
     }
     if (fits) return walk_packet_simd(lanes, count, b, origin, stride, mask, surfaces, nsurfaces, roots, visit, hit);
   }

@@ -92,7 +92,7 @@ struct Scene {
 // lifted, with its floor below, at or above the threshold; with `second`, the scan's own surface 150 above the
 // threshold is a second surface.
 template <class T>
-Scene<T> make_scene(std::mt19937& rng, float iso, int object, bool second = false) {
+Scene<T> make_scene(std::mt19937& rng, float iso, int object, bool second = false, double amplitude = 1.0) {
   Scene<T> s;
   s.nx = 21, s.ny = 17, s.nz = 19;
   s.scan.resize(static_cast<std::size_t>(s.nx * s.ny * s.nz));
@@ -101,8 +101,8 @@ Scene<T> make_scene(std::mt19937& rng, float iso, int object, bool second = fals
   for (int z = 0; z < s.nz; ++z)
     for (int y = 0; y < s.ny; ++y)
       for (int x = 0; x < s.nx; ++x) {
-        const double v =
-            iso + 300 * std::sin(fx * x + ph) * std::cos(fy * y) + 200 * std::sin(fz * z - ph) + 40 * (u(rng) - 0.5);
+        const double v = iso + amplitude * (300 * std::sin(fx * x + ph) * std::cos(fy * y) +
+                                            200 * std::sin(fz * z - ph) + 40 * (u(rng) - 0.5));
         s.scan[static_cast<std::size_t>(x + s.nx * (y + s.ny * z))] = static_cast<T>(std::lround(v));
       }
   typename Scene<T>::Surface first;
@@ -299,12 +299,14 @@ void check_packets(std::mt19937& rng, const Scene<T>& s, Intersection method, Pa
 }
 
 template <class T>
-PacketCounts run_packets(float offset, int object = 0, bool second = false) {
+// The field's swing and the thresholds scale with `amplitude`, which keeps 8-bit scans in their range.
+PacketCounts run_packets(float offset, int object = 0, bool second = false, double amplitude = 1.0) {
   std::mt19937 rng(20261217);
   PacketCounts counts;
   for (int scene = 0; scene < 40; ++scene) {
-    const float iso = offset + ((scene % 3 == 0) ? -500.0f : (scene % 3 == 1 ? 99.5f : 0.0f));
-    const Scene<T> s = make_scene<T>(rng, iso, object, second);
+    const double level = (scene % 3 == 0) ? -500.0 : (scene % 3 == 1 ? 99.5 : 0.0);
+    const float iso = offset + static_cast<float>(level * (amplitude < 1 ? 0.05 : 1.0));
+    const Scene<T> s = make_scene<T>(rng, iso, object, second, amplitude);
     for (int packet = 0; packet < 60; ++packet)
       check_packets(rng, s, packet % 4 == 3 ? Intersection::Linear : Intersection::Exact, counts);
   }
@@ -329,6 +331,11 @@ TEST(PacketWalk, SignedScanVisitsWhatTheScalarWalkNeeds) { expect_exercised(run_
 
 TEST(PacketWalk, UnsignedScanVisitsWhatTheScalarWalkNeeds) {
   expect_exercised(run_packets<uint16_t>(1200.0f), 1000);  // the field lifted into uint16's range
+}
+
+TEST(PacketWalk, EightBitScansVisitWhatTheScalarWalkNeeds) {
+  expect_exercised(run_packets<uint8_t>(128.0f, 0, false, 0.18), 1000);
+  expect_exercised(run_packets<int8_t>(0.0f, 0, false, 0.18), 1000);
 }
 
 TEST(PacketWalk, ObjectsVisitWhatTheScalarWalkNeeds) {
