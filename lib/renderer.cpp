@@ -641,7 +641,8 @@ struct Engine {
     auto flush = [&] {
       // The packet finds its lanes' start cells itself, and says which rays entered the box. Even a packet of one
       // lane costs fewer instructions than the scalar local ray (its root refinement).
-      for (uint32_t started = trace_packet(batch, box, m, act, surfaces, nact, combined); started; started &= started - 1) {
+      uint32_t started = trace_packet(batch, box, m, act, surfaces, nact, combined);
+      for (; started; started &= started - 1) {
         ++sc.local_rays;
         ++out.rays[static_cast<std::size_t>(batch.px[std::countr_zero(started)])];
       }
@@ -662,12 +663,7 @@ struct Engine {
     };
     if (rr == RasterResult::Fallback) {
       for (int y = rect.y0; y < rect.y1; ++y)
-        for (int x = rect.x0; x < rect.x1; ++x) {
-          if (packets)
-            enqueue(x, y, -1, 0);
-          else
-            cast(x, y, -1, 0);
-        }
+        for (int x = rect.x0; x < rect.x1; ++x) packets ? enqueue(x, y, -1, 0) : void(cast(x, y, -1, 0));
       if (packets && batch.count) flush();
       return;
     }
