@@ -13,6 +13,7 @@
 // The SIMD walk needs AVX2, an 8- or 16-bit scan and (for objects) 8- or 16-bit labels; otherwise (or with a scan of
 // 2^31 voxels or more) each lane is walked on its own with walk_cells_indexed, with the same visits.
 #pragma once
+#include <cstddef>
 #include <cstdint>
 #include <limits>
 #include <type_traits>
@@ -244,29 +245,56 @@ inline CellCubics cell_cubics(const PacketField<T, L>& field, float iso, const _
 }
 }  // namespace packet_detail
 
+// Rows r[0..7] become columns: afterwards r[j] holds element j of every former row.
+inline void transpose8(__m256 r[8]) {
+  __m256 t[8], u[8];
+  for (int i = 0; i < 8; i += 2) {
+    t[i] = _mm256_unpacklo_ps(r[i], r[i + 1]);
+    t[i + 1] = _mm256_unpackhi_ps(r[i], r[i + 1]);
+  }
+  for (int i = 0; i < 8; i += 4) {
+    u[i] = _mm256_shuffle_ps(t[i], t[i + 2], _MM_SHUFFLE(1, 0, 1, 0));
+    u[i + 1] = _mm256_shuffle_ps(t[i], t[i + 2], _MM_SHUFFLE(3, 2, 3, 2));
+    u[i + 2] = _mm256_shuffle_ps(t[i + 1], t[i + 3], _MM_SHUFFLE(1, 0, 1, 0));
+    u[i + 3] = _mm256_shuffle_ps(t[i + 1], t[i + 3], _MM_SHUFFLE(3, 2, 3, 2));
+  }
+  for (int i = 0; i < 4; ++i) {
+    r[i] = _mm256_permute2f128_ps(u[i], u[i + 4], 0x20);
+    r[i + 4] = _mm256_permute2f128_ps(u[i], u[i + 4], 0x31);
+  }
+}
+
 // Each lane's ray (e, d, inv) and start cell c, as local_ray_start finds it: through the entry face in SIMD, and the
 // scalar way for the lanes where that fails. Returns the lanes whose ray enters box b, as bits.
 inline uint32_t packet_start(const PacketLane* lanes, int count, const IBox& b, __m256 e[3], __m256 d[3], __m256 inv[3],
                              __m256i c[3]) {
   using namespace packet_detail;
-  alignas(32) float e_in[3][kPacketLanes], d_in[3][kPacketLanes], inv_in[3][kPacketLanes];
   alignas(32) int32_t c_in[3][kPacketLanes], face_in[kPacketLanes], side_in[kPacketLanes];
+  // Each lane's ray as one 8-float row (e[1] to inv[2]) and e[0] on its own, the rows transposed in registers:
+  // writing the rays lane by lane into arrays and loading those as vectors stalls on store forwarding, and gathers
+  // are slower still on the machines measured here. Idle lanes take lane 0's ray and stay inactive.
+  static_assert(sizeof(Ray<float>) == 9 * sizeof(float) && offsetof(Ray<float>, inv) == 6 * sizeof(float));
+  __m256 row[kPacketLanes];
+  const Ray<float>* ray[kPacketLanes];
   for (int lane = 0; lane < kPacketLanes; ++lane) {
-    const PacketLane& l = lanes[lane < count ? lane : 0];  // idle lanes copy lane 0 and stay inactive
-    for (int a = 0; a < 3; ++a) {
-      e_in[a][lane] = l.ray->e[a];
-      d_in[a][lane] = l.ray->d[a];
-      inv_in[a][lane] = l.ray->inv[a];
-    }
+    const PacketLane& l = lanes[lane < count ? lane : 0];
+    ray[lane] = l.ray;
+    row[lane] = _mm256_loadu_ps(&l.ray->e[1]);
     face_in[lane] = l.face_axis;
     side_in[lane] = l.face_side;
+  }
+  transpose8(row);
+  e[0] = _mm256_setr_ps(ray[0]->e[0], ray[1]->e[0], ray[2]->e[0], ray[3]->e[0], ray[4]->e[0], ray[5]->e[0],
+                        ray[6]->e[0], ray[7]->e[0]);
+  e[1] = row[0];
+  e[2] = row[1];
+  for (int a = 0; a < 3; ++a) {
+    d[a] = row[2 + a];
+    inv[a] = row[5 + a];
   }
   const __m256 zero = _mm256_setzero_ps();
   __m256i lo[3], last[3];
   for (int a = 0; a < 3; ++a) {
-    e[a] = _mm256_load_ps(e_in[a]);
-    d[a] = _mm256_load_ps(d_in[a]);
-    inv[a] = _mm256_load_ps(inv_in[a]);
     lo[a] = _mm256_set1_epi32(b.lo[a]);
     last[a] = _mm256_set1_epi32(b.hi[a] - 1);
   }

@@ -7,7 +7,113 @@ namespace ve {
 
 namespace {
 constexpr double kNearZ = 1e-6;  // mm in front of the eye below which a corner counts as crossing the eye plane
+
+// Pixel rows or columns as ints: a point just in front of the eye projects far beyond what an int holds.
+int bounded_int(double v, int lo, int hi) { return static_cast<int>(std::clamp(v, lo - 1.0, hi + 1.0)); }
+
+struct Point2 {
+  double x, y;
+};
+
+// The rows of `rect` whose centres lie within `margin` of convex polygon `hull` (vertices in order), each as one
+// span with no entry face.
+void rasterize_convex(const Point2* hull, int n, const PixelRect& rect, double margin, std::vector<RowSpans>& rows) {
+  double ymin = 1e300, ymax = -1e300;
+  for (int i = 0; i < n; ++i) {
+    ymin = std::min(ymin, hull[i].y);
+    ymax = std::max(ymax, hull[i].y);
+  }
+  const int row0 = std::max(rect.y0, bounded_int(std::ceil(ymin - 0.5 - margin), rect.y0, rect.y1));
+  const int row1 = std::min(rect.y1 - 1, bounded_int(std::floor(ymax - 0.5 + margin), rect.y0, rect.y1));
+  for (int y = row0; y <= row1; ++y) {
+    const double yc = y + 0.5;
+    double xa = 1e300, xb = -1e300;
+    for (int e = 0; e < n; ++e) {
+      const Point2 p = hull[e], q = hull[(e + 1) % n];
+      if (yc < std::min(p.y, q.y) - margin || yc > std::max(p.y, q.y) + margin) continue;
+      if (std::abs(q.y - p.y) < 1e-12) {
+        xa = std::min({xa, p.x, q.x});
+        xb = std::max({xb, p.x, q.x});
+        continue;
+      }
+      const double x = p.x + std::clamp((yc - p.y) / (q.y - p.y), 0.0, 1.0) * (q.x - p.x);
+      xa = std::min(xa, x);
+      xb = std::max(xb, x);
+    }
+    if (xa > xb) continue;
+    const int x0 = std::max(rect.x0, bounded_int(std::ceil(xa - 0.5 - margin), rect.x0, rect.x1));
+    const int x1 = std::min(rect.x1, bounded_int(std::floor(xb - 0.5 + margin), rect.x0, rect.x1) + 1);
+    if (x0 >= x1) continue;
+    RowSpans row;
+    row.y = y;
+    row.count = 1;
+    row.spans[0] = {x0, x1, -1, 0};
+    rows.push_back(row);
+  }
 }
+
+// A box that crosses the eye plane, the eye outside it (our addition to section 5, which leaves such boxes to a
+// per-pixel test): the rays of `rect` that meet the box meet it at camera depth z >= 2 eps, with eps half the eye's
+// distance to a face plane that separates it from the box times the cosine of the widest ray of `rect`. So the box
+// cut at z = eps, a convex polyhedron entirely in front of the eye, projects to a convex polygon that holds every
+// such pixel: the hull of the projected corners in front and of the points where the box's edges cross z = eps.
+RasterResult rasterize_clipped(const Projection& proj, const double eye[3], const double lo[3], const double hi[3],
+                               const double cam[8][3], const PixelRect& rect, double margin,
+                               std::vector<RowSpans>& rows) {
+  double separation = 0;
+  for (int a = 0; a < 3; ++a) {
+    if (eye[a] >= lo[a] && eye[a] <= hi[a]) continue;
+    const int side = eye[a] > hi[a] ? 1 : 0, b = (a + 1) % 3, c = (a + 2) % 3;
+    const double* p0 = cam[side << a];
+    const double* p1 = cam[(side << a) | (1 << b)];
+    const double* p2 = cam[(side << a) | (1 << c)];
+    const double u[3] = {p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]}, v[3] = {p2[0] - p0[0], p2[1] - p0[1], p2[2] - p0[2]};
+    const double nrm[3] = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+    const double len = std::sqrt(nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]);
+    if (len > 0) separation = std::max(separation, std::abs(nrm[0] * p0[0] + nrm[1] * p0[1] + nrm[2] * p0[2]) / len);
+  }
+  // The widest ray of the rectangle (a pixel's edge, beyond its centre, and the margin): its slopes X/Z and Y/Z.
+  const double sx = std::max(std::abs(rect.x0 - margin - 0.5 * proj.width), std::abs(rect.x1 + margin - 0.5 * proj.width)) /
+                    proj.sx_scale;
+  const double sy = std::max(std::abs(rect.y0 - margin - 0.5 * proj.height), std::abs(rect.y1 + margin - 0.5 * proj.height)) /
+                    proj.sy_scale;
+  const double eps = 0.5 * separation / std::sqrt(1 + sx * sx + sy * sy);
+  if (!(eps > kNearZ)) return RasterResult::Fallback;  // the eye all but on the box: every pixel's ray is tested
+  Point2 pts[20];
+  int n = 0;
+  auto add = [&](const double c[3]) { pts[n++] = {proj.screen_x(c), proj.screen_y(c)}; };
+  for (int k = 0; k < 8; ++k)
+    if (cam[k][2] >= eps) add(cam[k]);
+  for (int a = 0; a < 3; ++a)
+    for (int k = 0; k < 8; ++k) {
+      if (k & (1 << a)) continue;
+      const double *p = cam[k], *q = cam[k | (1 << a)];
+      if ((p[2] < eps) == (q[2] < eps)) continue;
+      const double f = (eps - p[2]) / (q[2] - p[2]);
+      const double x[3] = {p[0] + f * (q[0] - p[0]), p[1] + f * (q[1] - p[1]), eps};
+      add(x);
+    }
+  if (n == 0) return RasterResult::Empty;
+  // Andrew's monotone chain: the hull counter-clockwise, collinear points dropped.
+  std::sort(pts, pts + n, [](const Point2& l, const Point2& r) { return l.x < r.x || (l.x == r.x && l.y < r.y); });
+  auto turn = [](const Point2& o, const Point2& a, const Point2& b) {
+    return (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x);
+  };
+  Point2 hull[40];
+  int h = 0;
+  for (int i = 0; i < n; ++i) {
+    while (h >= 2 && turn(hull[h - 2], hull[h - 1], pts[i]) <= 0) --h;
+    hull[h++] = pts[i];
+  }
+  for (int i = n - 2, lower = h + 1; i >= 0; --i) {
+    while (h >= lower && turn(hull[h - 2], hull[h - 1], pts[i]) <= 0) --h;
+    hull[h++] = pts[i];
+  }
+  if (h > 1) --h;  // the last point repeats the first
+  rasterize_convex(hull, h, rect, margin, rows);
+  return rows.empty() ? RasterResult::Empty : RasterResult::Clipped;
+}
+}  // namespace
 
 RasterResult rasterize_box(const Projection& proj, const double eye[3], const double lo[3], const double hi[3],
                            const PixelRect& rect, double margin, std::vector<RowSpans>& rows) {
@@ -18,20 +124,24 @@ RasterResult rasterize_box(const Projection& proj, const double eye[3], const do
   if (inside) return RasterResult::Fallback;
 
   // Corners: bit a of the index selects hi on axis a.
+  double cam[8][3];
+  bool crosses = false;
+  for (int c = 0; c < 8; ++c) {
+    const double p[3] = {(c & 1) ? hi[0] : lo[0], (c & 2) ? hi[1] : lo[1], (c & 4) ? hi[2] : lo[2]};
+    proj.to_camera(p, cam[c]);
+    crosses = crosses || cam[c][2] <= kNearZ;
+  }
+  if (crosses) return rasterize_clipped(proj, eye, lo, hi, cam, rect, margin, rows);
   double sx[8], sy[8];
   double ymin = 1e300, ymax = -1e300;
   for (int c = 0; c < 8; ++c) {
-    const double p[3] = {(c & 1) ? hi[0] : lo[0], (c & 2) ? hi[1] : lo[1], (c & 4) ? hi[2] : lo[2]};
-    double cam[3];
-    proj.to_camera(p, cam);
-    if (cam[2] <= kNearZ) return RasterResult::Fallback;
-    sx[c] = proj.screen_x(cam);
-    sy[c] = proj.screen_y(cam);
+    sx[c] = proj.screen_x(cam[c]);
+    sy[c] = proj.screen_y(cam[c]);
     ymin = std::min(ymin, sy[c]);
     ymax = std::max(ymax, sy[c]);
   }
-  const int row0 = std::max(rect.y0, static_cast<int>(std::ceil(ymin - 0.5 - margin)));
-  const int row1 = std::min(rect.y1 - 1, static_cast<int>(std::floor(ymax - 0.5 + margin)));
+  const int row0 = std::max(rect.y0, bounded_int(std::ceil(ymin - 0.5 - margin), rect.y0, rect.y1));
+  const int row1 = std::min(rect.y1 - 1, bounded_int(std::floor(ymax - 0.5 + margin), rect.y0, rect.y1));
   if (row0 > row1) return RasterResult::Empty;
 
   // The visible faces: at most one per axis, on the side of the eye. Each face's quad is listed in cyclic order.
@@ -93,8 +203,8 @@ RasterResult rasterize_box(const Projection& proj, const double eye[3], const do
       for (int j = i; j > 0 && iv[j].a < iv[j - 1].a; --j) std::swap(iv[j], iv[j - 1]);
     int next_x = rect.x0;
     for (int i = 0; i < niv; ++i) {
-      const int xb = std::max(next_x, static_cast<int>(std::ceil(iv[i].a - 0.5 - margin)));
-      const int xe = std::min(rect.x1, static_cast<int>(std::floor(iv[i].b - 0.5 + margin)) + 1);
+      const int xb = std::max(next_x, bounded_int(std::ceil(iv[i].a - 0.5 - margin), rect.x0, rect.x1));
+      const int xe = std::min(rect.x1, bounded_int(std::floor(iv[i].b - 0.5 + margin), rect.x0, rect.x1) + 1);
       if (xb >= xe) continue;
       row.spans[row.count++] = {xb, xe, faces[iv[i].face].axis, faces[iv[i].face].side};
       next_x = xe;

@@ -37,11 +37,13 @@ struct RowSpans {
 enum class RasterResult {
   Empty,     // the projection covers no pixel centre of the rectangle
   Spans,     // rows filled in
-  Fallback,  // the eye is inside the box or the box crosses the eye plane: test every pixel's ray instead
+  Clipped,   // the box crosses the eye plane: rows filled in, one span each, with no entry face (axis -1)
+  Fallback,  // the eye is inside the box or all but on it: test every pixel's ray instead
 };
 
 // Projects box [lo, hi] (index coordinates) seen from `eye` (index coordinates) and fills `rows` with the pixels of
-// `rect` whose centres fall inside the projection, each tagged with its entry face. `margin` widens every span
+// `rect` whose centres fall inside the projection, each tagged with its entry face (none for a box across the eye
+// plane, whose projection is that of its part in front of the eye). `margin` widens every span
 // by that many pixels to absorb rounding (the caster rejects rays that then miss the box).
 RasterResult rasterize_box(const Projection& proj, const double eye[3], const double lo[3], const double hi[3],
                            const PixelRect& rect, double margin, std::vector<RowSpans>& rows);

@@ -565,7 +565,7 @@ struct Engine {
         bhi[a] = box.hi[a];
       }
       rr = rasterize_box(F.proj, F.eye_index, blo, bhi, rect, 1e-3, sc.rows);
-      if (rr == RasterResult::Spans) grid_bounds(rect, sc);
+      if (rr == RasterResult::Spans || rr == RasterResult::Clipped) grid_bounds(rect, sc);
     };
     ++sc.macro_cells;
     trim_and_project();
@@ -668,7 +668,8 @@ struct Engine {
       return;
     }
     int sub = 0;
-    if (R.options.footprint) {
+    // A box across the eye plane (rows without entry faces) gets neither: its cells may lie behind the eye.
+    if (R.options.footprint && rr == RasterResult::Spans) {
       // Far macro-cells project to a few pixels but hold as many surface cells as near ones: there a local ray per
       // open pixel costs less than projecting every (sub-)cell.
       int surface_cells = 0;
@@ -686,7 +687,7 @@ struct Engine {
     }
     ScanOrder order = ScanOrder::LeftToRight;
     // EST asked for; est_setup decides whether this macro-cell may use it.
-    if (R.options.est &&
+    if (R.options.est && rr == RasterResult::Spans &&
         est_setup(m, box, act, nact, nact == 1 ? ents[0]->one_piece : one_piece(combined, n), sub != 0, sc, order)) {
       scan_est(order, sub != 0, mask, sc, cast);
     } else if (packets) {
