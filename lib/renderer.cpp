@@ -72,6 +72,14 @@ struct alignas(64) Scratch {
   // laid out like open_bits): the pixels whose local ray hit the macro-cell, and those EST skipped.
   std::vector<uint64_t> est_hit, est_skipped;
   std::vector<uint64_t> column_hit, column_stopped;  // per tile column, for the column orders
+  // EST's pixels in scan order, for packets: one pixel from each of up to eight lines (row orders, est_line_begin
+  // marking where each line starts), or a row's pixels, each on a column line of its own (column orders).
+  struct PixelRef {
+    int x, y;
+    int8_t axis, side;
+  };
+  std::vector<PixelRef> est_pixels;
+  std::vector<int> est_line_begin;
   std::vector<int> row_of;  // grid row -> index into rows, -1 where the projection has no pixel
   struct Rect {
     double x0, y0, x1, y1;
@@ -627,10 +635,10 @@ struct Engine {
       end_ray(x, y, done_before);
       return hit ? Visit::Hit : Visit::Blank;
     };
-    // Without EST the pixels' order does not matter (a cast changes only its own pixel): the local rays go in
-    // packets of eight (packet_walk.h), through the same cells to the same hits. Not for artificial fields, which
-    // are sampled out of line anyway.
-    bool packets = !R.options.est;
+    // A cast changes only its own pixel, so where the order does not matter (without EST; with it, pixels of
+    // different lines) the local rays go in packets of eight (packet_walk.h), through the same cells to the same
+    // hits. Not for artificial fields, which are sampled out of line anyway.
+    bool packets = true;
     for (int i = 0; i < nact; ++i) {
       const SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(act[i].index)];
       packets = packets && (!s.tree || s.view.kind != FieldKind::Volume);
@@ -641,15 +649,16 @@ struct Engine {
     auto flush = [&] {
       // The packet finds its lanes' start cells itself, and says which rays entered the box. Even a packet of one
       // lane costs fewer instructions than the scalar local ray (its root refinement).
-      uint32_t started = trace_packet(batch, box, m, act, surfaces, nact, combined);
-      for (; started; started &= started - 1) {
+      const uint32_t started = trace_packet(batch, box, m, act, surfaces, nact, combined);
+      for (uint32_t b = started; b; b &= b - 1) {
         ++sc.local_rays;
-        ++out.rays[static_cast<std::size_t>(batch.px[std::countr_zero(started)])];
+        ++out.rays[static_cast<std::size_t>(batch.px[std::countr_zero(b)])];
       }
       for (int l = 0; l < batch.count; ++l) end_ray(batch.x[l], batch.y[l], batch.done_before[l]);
       batch.count = 0;
+      return started;
     };
-    auto enqueue = [&](int x, int y, int face_axis, int face_side) {
+    auto enqueue = [&](int x, int y, int face_axis, int face_side, bool flush_full = true) {
       const int px = y * F.width + x;
       const PixelState& p = R.pixels[static_cast<std::size_t>(px)];
       if (p.terminated || (p.done & mask) == mask) return;
@@ -659,7 +668,7 @@ struct Engine {
       batch.y[l] = y;
       batch.px[l] = px;
       batch.done_before[l] = p.done;
-      if (++batch.count == kPacketLanes) flush();
+      if (++batch.count == kPacketLanes && flush_full) flush();
     };
     if (rr == RasterResult::Fallback) {
       for (int y = rect.y0; y < rect.y1; ++y)
@@ -689,7 +698,29 @@ struct Engine {
     // EST asked for; est_setup decides whether this macro-cell may use it.
     if (R.options.est && rr == RasterResult::Spans &&
         est_setup(m, box, act, nact, nact == 1 ? ents[0]->one_piece : one_piece(combined, n), sub != 0, sc, order)) {
-      scan_est(order, sub != 0, mask, sc, cast);
+      using PixelRef = Scratch::PixelRef;
+      if (packets) {
+        scan_est(order, sub != 0, mask, sc, [&](int count, const PixelRef* px, Visit* visits) {
+          int slot[kPacketLanes];
+          for (int i = 0; i < count; ++i) {
+            visits[i] = Visit::NotNeeded;
+            const int before = batch.count;
+            enqueue(px[i].x, px[i].y, px[i].axis, px[i].side, false);
+            if (batch.count > before) slot[before] = i;
+          }
+          if (!batch.count) return;
+          const int lanes = batch.count;
+          const uint32_t started = flush();
+          for (int l = 0; l < lanes; ++l)
+            if ((started >> l) & 1)
+              visits[slot[l]] = R.pixels[static_cast<std::size_t>(batch.px[l])].done != batch.done_before[l] ? Visit::Hit
+                                                                                                             : Visit::Blank;
+        });
+      } else {
+        scan_est(order, sub != 0, mask, sc, [&](int count, const PixelRef* px, Visit* visits) {
+          for (int i = 0; i < count; ++i) visits[i] = cast(px[i].x, px[i].y, px[i].axis, px[i].side);
+        });
+      }
     } else if (packets) {
       scan_open_spans(sub != 0, mask, sc, enqueue);
       if (batch.count) flush();
@@ -1077,8 +1108,9 @@ struct Engine {
   // hits nor stop it. Since a cast changes only its own pixel, lines may be interleaved: the column orders run row
   // by row with one hit and one stop bit per column, so every order reads the raster's spans and the open bits
   // word by word, as scan_open_spans() does, instead of a per-macro-cell grid.
-  template <class Cast>
-  void scan_est(ScanOrder order, bool footprint, uint32_t surfaces, Scratch& sc, Cast&& cast) {
+  // cast_batch(count, pixels, visits) casts up to eight pixels whose order does not matter (one packet).
+  template <class CastBatch>
+  void scan_est(ScanOrder order, bool footprint, uint32_t surfaces, Scratch& sc, CastBatch&& cast_batch) {
     const PixelRect& tile = sc.ray_rect;
     const int words = sc.open_words;
     const std::size_t grid_words = static_cast<std::size_t>(sc.gh) * static_cast<std::size_t>(words);
@@ -1111,51 +1143,101 @@ struct Engine {
       sc.est_skipped[at] |= bits;
       any_skipped = true;
     };
+    // Pixel (x, y) in est_hit or est_skipped.
+    auto mark = [&](std::vector<uint64_t>& grid, int x, int y) {
+      const int lx = x - tile.x0;
+      grid[grid_row(y) + static_cast<std::size_t>(lx >> 6)] |= uint64_t{1} << (lx & 63);
+    };
+    using PixelRef = Scratch::PixelRef;
+    std::vector<PixelRef>& pixels = sc.est_pixels;
+    PixelRef batch[kPacketLanes];
+    Visit visits[kPacketLanes];
     if (rows) {
+      // Each line's open pixels in scan order; then the lines go eight at a time, one pixel of each per batch, and
+      // every line decides on its next pixel only once its last one's outcome is known, as a line cast alone would.
+      pixels.clear();
+      sc.est_line_begin.clear();
       for (const RowSpans& row : sc.rows) {
-        bool line_hit = false, stopped = false;
-        const std::size_t at = grid_row(row.y);
+        sc.est_line_begin.push_back(static_cast<int>(pixels.size()));
         open_words_of_row(sc, row, footprint, surfaces, !forward, [&](const Span& span, int w, uint64_t bits) {
-          while (bits && !stopped) {
+          for (; bits;) {
             const int b = forward ? std::countr_zero(bits) : 63 - std::countl_zero(bits);
-            const uint64_t bit = uint64_t{1} << b;
-            bits &= ~bit;
-            const int x = tile.x0 + 64 * w + b;
-            const Visit v = cast(x, row.y, static_cast<int>(span.axis), static_cast<int>(span.side));
-            if (v == Visit::Hit) {
-              if (record) sc.est_hit[at + static_cast<std::size_t>(w)] |= bit;
-              line_hit = any_hit = true;
-            } else if (v == Visit::Blank && (line_hit || !after_hit) && !critical_ahead(x, row.y)) {
-              stopped = true;
-            }
+            bits &= ~(uint64_t{1} << b);
+            pixels.push_back({tile.x0 + 64 * w + b, row.y, span.axis, span.side});
           }
-          skip(at + static_cast<std::size_t>(w), bits);  // the rest of the line
         });
       }
+      sc.est_line_begin.push_back(static_cast<int>(pixels.size()));
+      struct Line {
+        int next, end;
+        bool hit;
+      } lines[kPacketLanes];
+      int nlines = 0;
+      const int total = static_cast<int>(sc.est_line_begin.size()) - 1;
+      for (int started_lines = 0;;) {
+        for (; nlines < kPacketLanes && started_lines < total; ++started_lines) {
+          const int b0 = sc.est_line_begin[static_cast<std::size_t>(started_lines)],
+                    b1 = sc.est_line_begin[static_cast<std::size_t>(started_lines) + 1];
+          if (b0 < b1) lines[nlines++] = {b0, b1, false};
+        }
+        if (nlines == 0) break;
+        for (int i = 0; i < nlines; ++i) batch[i] = pixels[static_cast<std::size_t>(lines[i].next)];
+        cast_batch(nlines, batch, visits);
+        int kept = 0;
+        for (int i = 0; i < nlines; ++i) {
+          Line line = lines[i];
+          ++line.next;
+          const PixelRef& px = batch[i];
+          bool stop = false;
+          if (visits[i] == Visit::Hit) {
+            if (record) mark(sc.est_hit, px.x, px.y);
+            line.hit = any_hit = true;
+          } else if (visits[i] == Visit::Blank && (line.hit || !after_hit) && !critical_ahead(px.x, px.y)) {
+            stop = true;
+          }
+          if (stop) {
+            if (record)
+              for (int k = line.next; k < line.end; ++k) {
+                mark(sc.est_skipped, pixels[static_cast<std::size_t>(k)].x, pixels[static_cast<std::size_t>(k)].y);
+                any_skipped = true;
+              }
+          } else if (line.next < line.end) {
+            lines[kept++] = line;
+          }
+        }
+        nlines = kept;
+      }
     } else {
+      // Each column is a line and a row's pixels lie on different lines: a row's open pixels go in batches of eight.
       sc.column_hit.assign(static_cast<std::size_t>(words), 0);
       sc.column_stopped.assign(static_cast<std::size_t>(words), 0);
       for (std::size_t ri = 0; ri < sc.rows.size(); ++ri) {
         const RowSpans& row = sc.rows[forward ? ri : sc.rows.size() - 1 - ri];
         const std::size_t at = grid_row(row.y);
+        pixels.clear();
         open_words_of_row(sc, row, footprint, surfaces, false, [&](const Span& span, int w, uint64_t bits) {
-          uint64_t& stopped = sc.column_stopped[static_cast<std::size_t>(w)];
-          uint64_t& column_hit = sc.column_hit[static_cast<std::size_t>(w)];
+          const uint64_t stopped = sc.column_stopped[static_cast<std::size_t>(w)];
           skip(at + static_cast<std::size_t>(w), bits & stopped);
-          for (bits &= ~stopped; bits; bits &= bits - 1) {
-            const int b = std::countr_zero(bits);
-            const uint64_t bit = uint64_t{1} << b;
-            const int x = tile.x0 + 64 * w + b;
-            const Visit v = cast(x, row.y, static_cast<int>(span.axis), static_cast<int>(span.side));
-            if (v == Visit::Hit) {
-              if (record) sc.est_hit[at + static_cast<std::size_t>(w)] |= bit;
+          for (bits &= ~stopped; bits; bits &= bits - 1)
+            pixels.push_back({tile.x0 + 64 * w + std::countr_zero(bits), row.y, span.axis, span.side});
+        });
+        for (std::size_t k0 = 0; k0 < pixels.size(); k0 += kPacketLanes) {
+          const int count = static_cast<int>(std::min<std::size_t>(kPacketLanes, pixels.size() - k0));
+          cast_batch(count, &pixels[k0], visits);
+          for (int i = 0; i < count; ++i) {
+            const PixelRef& px = pixels[k0 + static_cast<std::size_t>(i)];
+            const int lx = px.x - tile.x0;
+            const uint64_t bit = uint64_t{1} << (lx & 63);
+            uint64_t& column_hit = sc.column_hit[static_cast<std::size_t>(lx >> 6)];
+            if (visits[i] == Visit::Hit) {
+              if (record) sc.est_hit[at + static_cast<std::size_t>(lx >> 6)] |= bit;
               column_hit |= bit;
               any_hit = true;
-            } else if (v == Visit::Blank && ((column_hit & bit) || !after_hit) && !critical_ahead(x, row.y)) {
-              stopped |= bit;
+            } else if (visits[i] == Visit::Blank && ((column_hit & bit) || !after_hit) && !critical_ahead(px.x, px.y)) {
+              sc.column_stopped[static_cast<std::size_t>(lx >> 6)] |= bit;
             }
           }
-        });
+        }
       }
     }
     if (!record || !any_skipped) return;
@@ -1174,7 +1256,10 @@ struct Engine {
       const int x = tile.x0 + 64 * w + std::countr_zero(bit);
       int k = 0;
       while (k + 1 < row.count && x >= row.spans[k].x_end) ++k;
-      if (cast(x, row.y, static_cast<int>(row.spans[k].axis), static_cast<int>(row.spans[k].side)) != Visit::Hit) return false;
+      const PixelRef one{x, row.y, row.spans[k].axis, row.spans[k].side};
+      Visit v;
+      cast_batch(1, &one, &v);
+      if (v != Visit::Hit) return false;
       ++sc.holes_filled;
       sc.est_hit[at] |= bit;
       return true;
