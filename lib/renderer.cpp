@@ -81,6 +81,7 @@ struct alignas(64) Scratch {
   std::vector<PixelRef> est_pixels;
   std::vector<int> est_line_begin;
   std::vector<int> row_of;  // grid row -> index into rows, -1 where the projection has no pixel
+  std::vector<RowSpans> cell_rows;  // the footprint's raster of a cell across the eye plane
   struct Rect {
     double x0, y0, x1, y1;
   };
@@ -573,17 +574,24 @@ struct Engine {
         bhi[a] = box.hi[a];
       }
       rr = rasterize_box(F.proj, F.eye_index, blo, bhi, rect, 1e-3, sc.rows);
-      if (rr == RasterResult::Spans || rr == RasterResult::Clipped) grid_bounds(rect, sc);
+      if (rr == RasterResult::Fallback) {  // the eye in or at the box: the whole tile, as lines with no entry face
+        for (int y = rect.y0; y < rect.y1; ++y) {
+          RowSpans row;
+          row.y = y;
+          row.count = 1;
+          row.spans[0] = {rect.x0, rect.x1, -1, 0};
+          sc.rows.push_back(row);
+        }
+        rr = RasterResult::Clipped;
+      }
+      if (rr != RasterResult::Empty) grid_bounds(rect, sc);
     };
     ++sc.macro_cells;
     trim_and_project();
     if (rr == RasterResult::Empty) return;
     // Occlusion culling (front to back, so nothing here shows where a pixel is finished): the pixels under the
     // projection (the whole tile when the eye is inside or near the box) that still need surface(s) `which`.
-    auto open_under = [&](uint32_t which) {
-      return rr == RasterResult::Fallback ? count_open(sc, rect.x0, rect.x1, rect.y0, rect.y1, which)
-                                          : count_open(sc, sc.gx0, sc.gx0 + sc.gw, sc.gy0, sc.gy0 + sc.gh, which);
-    };
+    auto open_under = [&](uint32_t which) { return count_open(sc, sc.gx0, sc.gx0 + sc.gw, sc.gy0, sc.gy0 + sc.gh, which); };
     if (nact > 1) {  // surfaces composited already at every pixel here leave, and with them their cells
       int kept = 0;
       for (int i = 0; i < nact; ++i) {
@@ -670,15 +678,8 @@ struct Engine {
       batch.done_before[l] = p.done;
       if (++batch.count == kPacketLanes && flush_full) flush();
     };
-    if (rr == RasterResult::Fallback) {
-      for (int y = rect.y0; y < rect.y1; ++y)
-        for (int x = rect.x0; x < rect.x1; ++x) packets ? enqueue(x, y, -1, 0) : void(cast(x, y, -1, 0));
-      if (packets && batch.count) flush();
-      return;
-    }
     int sub = 0;
-    // A box across the eye plane (rows without entry faces) gets neither: its cells may lie behind the eye.
-    if (R.options.footprint && rr == RasterResult::Spans) {
+    if (R.options.footprint) {
       // Far macro-cells project to a few pixels but hold as many surface cells as near ones: there a local ray per
       // open pixel costs less than projecting every (sub-)cell.
       int surface_cells = 0;
@@ -689,9 +690,9 @@ struct Engine {
                                                                : R.options.footprint_subcells;
       switch (sub) {
         case 0: break;
-        case 1: footprint_rows<1>(m, box, act, nact, sc); break;
-        case 2: footprint_rows<2>(m, box, act, nact, sc); break;
-        default: footprint_rows<kSubcells>(m, box, act, nact, sc); break;
+        case 1: footprint_rows<1>(m, box, act, nact, rr == RasterResult::Clipped, sc); break;
+        case 2: footprint_rows<2>(m, box, act, nact, rr == RasterResult::Clipped, sc); break;
+        default: footprint_rows<kSubcells>(m, box, act, nact, rr == RasterResult::Clipped, sc); break;
       }
     }
     ScanOrder order = ScanOrder::LeftToRight;
@@ -866,6 +867,15 @@ struct Engine {
   // split into kSubcells^3 sub-cells (straddling_subcells, cached with the cell mask), and only the straddling
   // ones are projected, each as the rectangle around its 8 projected corners. Finer sub-cells shrink the
   // footprint's overhang around a sheet seen at an angle in proportion.
+  // Every point of cell [c, c + 1] lies in front of the eye, where subcell_rects can project it: the camera depth is
+  // linear, so its least value over the cell is at the corner that each axis's coefficient points away from.
+  bool in_front_of_eye(const int32_t c[3]) const {
+    const double* m = F.proj.m;
+    double z = m[6] * c[0] + m[7] * c[1] + m[8] * c[2] + F.proj.b[2];
+    for (int a = 0; a < 3; ++a) z += std::min(0.0, m[6 + a]);
+    return z > 1e-6;
+  }
+
   // The cached kSubcells^3 mask coarsened to S^3 sub-cells: a coarse sub-cell straddles exactly when one of the
   // fine ones inside it does (they tile it, and the interpolant is continuous).
   template <int S>
@@ -884,8 +894,10 @@ struct Engine {
     }
   }
 
+  // `crosses`: the box crosses the eye plane, so some of its cells may too; such a cell counts with its own
+  // projection's part in front of the eye (rasterize_box), or the whole grid when it holds the eye.
   template <int S>
-  void footprint_rows(const Int3& m, const IBox& box, const ActiveSurface* act, int nact, Scratch& sc) {
+  void footprint_rows(const Int3& m, const IBox& box, const ActiveSurface* act, int nact, bool crosses, Scratch& sc) {
     // Per grid row, the hull [row_lo, row_hi] of the (sub-)cell rectangles on it: a superset of their union, so still
     // exact, and two stores per row and rectangle instead of filling every pixel of heavily overlapping rectangles.
     sc.row_lo.assign(static_cast<std::size_t>(sc.gh), sc.gw);
@@ -915,6 +927,19 @@ struct Engine {
           }
           if (!subs) continue;
           const int32_t cell[3] = {x, y, z};
+          if (crosses && !in_front_of_eye(cell)) {
+            const double lo[3] = {double(x), double(y), double(z)}, hi[3] = {x + 1.0, y + 1.0, z + 1.0};
+            const PixelRect grid{sc.gx0, sc.gy0, sc.gx0 + sc.gw, sc.gy0 + sc.gh};
+            const RasterResult cr = rasterize_box(F.proj, F.eye_index, lo, hi, grid, margin, sc.cell_rows);
+            if (cr == RasterResult::Fallback) {
+              add_rect(0, sc.gw - 1, 0, sc.gh - 1);
+            } else {
+              for (const RowSpans& row : sc.cell_rows)
+                for (int k = 0; k < row.count; ++k)
+                  add_rect(row.spans[k].x_begin - sc.gx0, row.spans[k].x_end - 1 - sc.gx0, row.y - sc.gy0, row.y - sc.gy0);
+            }
+            continue;
+          }
           subcell_rects<S>(F.proj, cell, margin, sc.gx0, sc.gy0, sc.gw, sc.gh, rects);
           for (; subs; subs &= subs - 1) {
             const int h = std::countr_zero(subs);
