@@ -6,7 +6,6 @@
 namespace ve {
 
 namespace {
-constexpr double kNearZ = 1e-6;  // mm in front of the eye below which a corner counts as crossing the eye plane
 
 // Pixel rows or columns as ints: a point just in front of the eye projects far beyond what an int holds.
 int bounded_int(double v, int lo, int hi) { return static_cast<int>(std::clamp(v, lo - 1.0, hi + 1.0)); }
@@ -14,6 +13,35 @@ int bounded_int(double v, int lo, int hi) { return static_cast<int>(std::clamp(v
 struct Point2 {
   double x, y;
 };
+
+// The pixels of `rect` whose centres lie within `margin` of [a, b]: rows [first_row, last_row], columns
+// [first_column, end_column).
+int first_row(double a, double margin, const PixelRect& rect) {
+  return std::max(rect.y0, bounded_int(std::ceil(a - 0.5 - margin), rect.y0, rect.y1));
+}
+int last_row(double b, double margin, const PixelRect& rect) {
+  return std::min(rect.y1 - 1, bounded_int(std::floor(b - 0.5 + margin), rect.y0, rect.y1));
+}
+int first_column(double a, double margin, const PixelRect& rect) {
+  return bounded_int(std::ceil(a - 0.5 - margin), rect.x0, rect.x1);
+}
+int end_column(double b, double margin, const PixelRect& rect) {
+  return std::min(rect.x1, bounded_int(std::floor(b - 0.5 + margin), rect.x0, rect.x1) + 1);
+}
+
+// Widens [xa, xb] to where edge p-q meets the line y = yc (within `margin`); false when the edge is not that near.
+bool widen_by_edge(const Point2& p, const Point2& q, double yc, double margin, double& xa, double& xb) {
+  if (yc < std::min(p.y, q.y) - margin || yc > std::max(p.y, q.y) + margin) return false;
+  if (std::abs(q.y - p.y) < 1e-12) {
+    xa = std::min({xa, p.x, q.x});
+    xb = std::max({xb, p.x, q.x});
+    return true;
+  }
+  const double x = p.x + std::clamp((yc - p.y) / (q.y - p.y), 0.0, 1.0) * (q.x - p.x);
+  xa = std::min(xa, x);
+  xb = std::max(xb, x);
+  return true;
+}
 
 // The rows of `rect` whose centres lie within `margin` of convex polygon `hull` (vertices in order), each as one
 // span with no entry face.
@@ -23,26 +51,13 @@ void rasterize_convex(const Point2* hull, int n, const PixelRect& rect, double m
     ymin = std::min(ymin, hull[i].y);
     ymax = std::max(ymax, hull[i].y);
   }
-  const int row0 = std::max(rect.y0, bounded_int(std::ceil(ymin - 0.5 - margin), rect.y0, rect.y1));
-  const int row1 = std::min(rect.y1 - 1, bounded_int(std::floor(ymax - 0.5 + margin), rect.y0, rect.y1));
-  for (int y = row0; y <= row1; ++y) {
+  const int row1 = last_row(ymax, margin, rect);
+  for (int y = first_row(ymin, margin, rect); y <= row1; ++y) {
     const double yc = y + 0.5;
     double xa = 1e300, xb = -1e300;
-    for (int e = 0; e < n; ++e) {
-      const Point2 p = hull[e], q = hull[(e + 1) % n];
-      if (yc < std::min(p.y, q.y) - margin || yc > std::max(p.y, q.y) + margin) continue;
-      if (std::abs(q.y - p.y) < 1e-12) {
-        xa = std::min({xa, p.x, q.x});
-        xb = std::max({xb, p.x, q.x});
-        continue;
-      }
-      const double x = p.x + std::clamp((yc - p.y) / (q.y - p.y), 0.0, 1.0) * (q.x - p.x);
-      xa = std::min(xa, x);
-      xb = std::max(xb, x);
-    }
+    for (int e = 0; e < n; ++e) widen_by_edge(hull[e], hull[(e + 1) % n], yc, margin, xa, xb);
     if (xa > xb) continue;
-    const int x0 = std::max(rect.x0, bounded_int(std::ceil(xa - 0.5 - margin), rect.x0, rect.x1));
-    const int x1 = std::min(rect.x1, bounded_int(std::floor(xb - 0.5 + margin), rect.x0, rect.x1) + 1);
+    const int x0 = std::max(rect.x0, first_column(xa, margin, rect)), x1 = end_column(xb, margin, rect);
     if (x0 >= x1) continue;
     RowSpans row;
     row.y = y;
@@ -78,7 +93,7 @@ RasterResult rasterize_clipped(const Projection& proj, const double eye[3], cons
   const double sy = std::max(std::abs(rect.y0 - margin - 0.5 * proj.height), std::abs(rect.y1 + margin - 0.5 * proj.height)) /
                     proj.sy_scale;
   const double eps = 0.5 * separation / std::sqrt(1 + sx * sx + sy * sy);
-  if (!(eps > kNearZ)) return RasterResult::Fallback;  // the eye all but on the box: every pixel's ray is tested
+  if (!(eps > kNearEyeDepth)) return RasterResult::Fallback;  // the eye all but on the box: every pixel's ray is tested
   Point2 pts[20];
   int n = 0;
   auto add = [&](const double c[3]) { pts[n++] = {proj.screen_x(c), proj.screen_y(c)}; };
@@ -129,19 +144,17 @@ RasterResult rasterize_box(const Projection& proj, const double eye[3], const do
   for (int c = 0; c < 8; ++c) {
     const double p[3] = {(c & 1) ? hi[0] : lo[0], (c & 2) ? hi[1] : lo[1], (c & 4) ? hi[2] : lo[2]};
     proj.to_camera(p, cam[c]);
-    crosses = crosses || cam[c][2] <= kNearZ;
+    crosses = crosses || cam[c][2] <= kNearEyeDepth;
   }
   if (crosses) return rasterize_clipped(proj, eye, lo, hi, cam, rect, margin, rows);
-  double sx[8], sy[8];
+  Point2 screen[8];
   double ymin = 1e300, ymax = -1e300;
   for (int c = 0; c < 8; ++c) {
-    sx[c] = proj.screen_x(cam[c]);
-    sy[c] = proj.screen_y(cam[c]);
-    ymin = std::min(ymin, sy[c]);
-    ymax = std::max(ymax, sy[c]);
+    screen[c] = {proj.screen_x(cam[c]), proj.screen_y(cam[c])};
+    ymin = std::min(ymin, screen[c].y);
+    ymax = std::max(ymax, screen[c].y);
   }
-  const int row0 = std::max(rect.y0, bounded_int(std::ceil(ymin - 0.5 - margin), rect.y0, rect.y1));
-  const int row1 = std::min(rect.y1 - 1, bounded_int(std::floor(ymax - 0.5 + margin), rect.y0, rect.y1));
+  const int row0 = first_row(ymin, margin, rect), row1 = last_row(ymax, margin, rect);
   if (row0 > row1) return RasterResult::Empty;
 
   // The visible faces: at most one per axis, on the side of the eye. Each face's quad is listed in cyclic order.
@@ -179,32 +192,15 @@ RasterResult rasterize_box(const Projection& proj, const double eye[3], const do
     for (int f = 0; f < nfaces; ++f) {
       double xa = 1e300, xb = -1e300;
       bool any = false;
-      for (int e = 0; e < 4; ++e) {
-        const int p = faces[f].corner[e], q = faces[f].corner[(e + 1) & 3];
-        const double y0 = sy[p], y1 = sy[q];
-        const double ylo = std::min(y0, y1) - margin, yhi = std::max(y0, y1) + margin;
-        if (yc < ylo || yc > yhi) continue;
-        double x;
-        if (std::abs(y1 - y0) < 1e-12) {
-          xa = std::min({xa, sx[p], sx[q]});
-          xb = std::max({xb, sx[p], sx[q]});
-          any = true;
-          continue;
-        }
-        const double u = std::clamp((yc - y0) / (y1 - y0), 0.0, 1.0);
-        x = sx[p] + u * (sx[q] - sx[p]);
-        xa = std::min(xa, x);
-        xb = std::max(xb, x);
-        any = true;
-      }
+      for (int e = 0; e < 4; ++e)
+        any = widen_by_edge(screen[faces[f].corner[e]], screen[faces[f].corner[(e + 1) & 3]], yc, margin, xa, xb) || any;
       if (any) iv[niv++] = {xa, xb, f};
     }
     for (int i = 1; i < niv; ++i)  // at most three faces: insertion sort by left end
       for (int j = i; j > 0 && iv[j].a < iv[j - 1].a; --j) std::swap(iv[j], iv[j - 1]);
     int next_x = rect.x0;
     for (int i = 0; i < niv; ++i) {
-      const int xb = std::max(next_x, bounded_int(std::ceil(iv[i].a - 0.5 - margin), rect.x0, rect.x1));
-      const int xe = std::min(rect.x1, bounded_int(std::floor(iv[i].b - 0.5 + margin), rect.x0, rect.x1) + 1);
+      const int xb = std::max(next_x, first_column(iv[i].a, margin, rect)), xe = end_column(iv[i].b, margin, rect);
       if (xb >= xe) continue;
       row.spans[row.count++] = {xb, xe, faces[iv[i].face].axis, faces[iv[i].face].side};
       next_x = xe;

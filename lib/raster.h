@@ -18,6 +18,10 @@ struct Projection {
   double screen_y(const double c[3]) const { return 0.5 * height - c[1] / c[2] * sy_scale; }
 };
 
+// Camera depth (mm) at or below which a point counts as on or behind the eye plane: the raster (and the
+// renderer's footprint) project only points deeper than this.
+constexpr double kNearEyeDepth = 1e-6;
+
 struct PixelRect {
   int x0, y0, x1, y1;  // [x0, x1) x [y0, y1)
 };

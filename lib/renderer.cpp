@@ -862,20 +862,20 @@ struct Engine {
     sc.gh = sc.rows.back().y + 1 - sc.gy0;
   }
 
-  // A local ray can only hit the surface where the trilinear interpolant straddles the threshold, so pixels outside
-  // the projections of such places need no local ray in this macro-cell. Exact, unlike EST: each surface cell is
-  // split into kSubcells^3 sub-cells (straddling_subcells, cached with the cell mask), and only the straddling
-  // ones are projected, each as the rectangle around its 8 projected corners. Finer sub-cells shrink the
-  // footprint's overhang around a sheet seen at an angle in proportion.
   // Every point of cell [c, c + 1] lies in front of the eye, where subcell_rects can project it: the camera depth is
   // linear, so its least value over the cell is at the corner that each axis's coefficient points away from.
   bool in_front_of_eye(const int32_t c[3]) const {
     const double* m = F.proj.m;
     double z = m[6] * c[0] + m[7] * c[1] + m[8] * c[2] + F.proj.b[2];
     for (int a = 0; a < 3; ++a) z += std::min(0.0, m[6 + a]);
-    return z > 1e-6;
+    return z > kNearEyeDepth;
   }
 
+  // A local ray can only hit the surface where the trilinear interpolant straddles the threshold, so pixels outside
+  // the projections of such places need no local ray in this macro-cell. Exact, unlike EST: each surface cell is
+  // split into kSubcells^3 sub-cells (straddling_subcells, cached with the cell mask), and only the straddling
+  // ones are projected, each as the rectangle around its 8 projected corners. Finer sub-cells shrink the
+  // footprint's overhang around a sheet seen at an angle in proportion.
   // The cached kSubcells^3 mask coarsened to S^3 sub-cells: a coarse sub-cell straddles exactly when one of the
   // fine ones inside it does (they tile it, and the interpolant is continuous).
   template <int S>
