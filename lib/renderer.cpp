@@ -646,7 +646,7 @@ struct Engine {
     // A cast changes only its own pixel, so where the order does not matter (without EST; with it, pixels of
     // different lines) the local rays go in packets of eight (packet_walk.h), through the same cells to the same
     // hits. Not for artificial fields, which are sampled out of line anyway.
-    bool packets = true;
+    bool packets = R.options.packets;
     for (int i = 0; i < nact; ++i) {
       const SurfaceRuntime& s = R.surfaces[static_cast<std::size_t>(act[i].index)];
       packets = packets && (!s.tree || s.view.kind != FieldKind::Volume);
@@ -1268,47 +1268,54 @@ struct Engine {
     if (!record || !any_skipped) return;
     // Hole recovery: a pixel EST skipped next to one that hit this macro-cell may hide a hit of its own. Casting
     // such pixels, and again those next to every recovered hit until no new hit appears, finds each missed region
-    // connected to a hit. Under the first-blank rule a macro-cell without a single hit may have stopped every line
-    // before its sheet: nothing to grow from, so its skipped pixels are all cast.
+    // connected to a hit; each round's pixels go in packets. Under the first-blank rule a macro-cell without a
+    // single hit may have stopped every line before its sheet: nothing to grow from, so its skipped pixels are all
+    // cast.
     if (!any_hit && after_hit) return;
     sc.row_of.assign(static_cast<std::size_t>(sc.gh), -1);
     for (std::size_t ri = 0; ri < sc.rows.size(); ++ri) sc.row_of[static_cast<std::size_t>(sc.rows[ri].y - sc.gy0)] = static_cast<int>(ri);
-    auto recover = [&](int gy, int w, uint64_t bit) {
-      ++sc.holes_detected;
-      const std::size_t at = static_cast<std::size_t>(gy * words + w);
-      sc.est_skipped[at] &= ~bit;
-      const RowSpans& row = sc.rows[static_cast<std::size_t>(sc.row_of[static_cast<std::size_t>(gy)])];
-      const int x = tile.x0 + 64 * w + std::countr_zero(bit);
-      int k = 0;
-      while (k + 1 < row.count && x >= row.spans[k].x_end) ++k;
-      const PixelRef one{x, row.y, row.spans[k].axis, row.spans[k].side};
-      Visit v;
-      cast_batch(1, &one, &v);
-      if (v != Visit::Hit) return false;
-      ++sc.holes_filled;
-      sc.est_hit[at] |= bit;
-      return true;
-    };
     const bool everything = !any_hit;
+    std::vector<PixelRef>& round = sc.est_pixels;
     for (bool grew = true; grew;) {
       grew = false;
+      round.clear();
       for (int gy = 0; gy < sc.gh; ++gy)
         for (int w = 0; w < words; ++w) {
-          const uint64_t skipped = sc.est_skipped[static_cast<std::size_t>(gy * words + w)];
+          const std::size_t at = static_cast<std::size_t>(gy * words + w);
+          const uint64_t skipped = sc.est_skipped[at];
           if (!skipped) continue;
           uint64_t near = ~uint64_t{0};
           if (!everything) {  // the 8-neighbourhood of the hits
             near = 0;
             for (int r = std::max(0, gy - 1); r <= std::min(sc.gh - 1, gy + 1); ++r) {
-              const std::size_t at = static_cast<std::size_t>(r * words + w);
-              const uint64_t h = sc.est_hit[at];
+              const std::size_t rat = static_cast<std::size_t>(r * words + w);
+              const uint64_t h = sc.est_hit[rat];
               near |= h | (h << 1) | (h >> 1);
-              if (w > 0) near |= sc.est_hit[at - 1] >> 63;
-              if (w + 1 < words) near |= sc.est_hit[at + 1] << 63;
+              if (w > 0) near |= sc.est_hit[rat - 1] >> 63;
+              if (w + 1 < words) near |= sc.est_hit[rat + 1] << 63;
             }
           }
-          for (uint64_t c = skipped & near; c; c &= c - 1) grew |= recover(gy, w, c & (~c + 1));
+          uint64_t c = skipped & near;
+          if (!c) continue;
+          sc.est_skipped[at] &= ~c;
+          const RowSpans& row = sc.rows[static_cast<std::size_t>(sc.row_of[static_cast<std::size_t>(gy)])];
+          for (int k = 0; c; c &= c - 1) {
+            const int x = tile.x0 + 64 * w + std::countr_zero(c);
+            while (k + 1 < row.count && x >= row.spans[k].x_end) ++k;
+            round.push_back({x, row.y, row.spans[k].axis, row.spans[k].side});
+          }
         }
+      sc.holes_detected += static_cast<int64_t>(round.size());
+      for (std::size_t k0 = 0; k0 < round.size(); k0 += kPacketLanes) {
+        const int count = static_cast<int>(std::min<std::size_t>(kPacketLanes, round.size() - k0));
+        cast_batch(count, &round[k0], visits);
+        for (int i = 0; i < count; ++i)
+          if (visits[i] == Visit::Hit) {
+            ++sc.holes_filled;
+            mark(sc.est_hit, round[k0 + static_cast<std::size_t>(i)].x, round[k0 + static_cast<std::size_t>(i)].y);
+            grew = true;
+          }
+      }
     }
   }
 

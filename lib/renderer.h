@@ -36,6 +36,9 @@ struct RenderOptions {
   bool est = false;        // early scan line termination (section 5.2)
   bool hole_fill = false;  // recover pixels EST left wrongly blank
   bool est_after_hit = true;  // a line stops only at a blank after a hit (false: the paper's first blank)
+  // Local rays eight at a time through the same cells (packet_walk.h), or one at a time as the paper casts them:
+  // EST saves lanes of packets but whole rays of single casts, so its gain is measured with both.
+  bool packets = true;
 };
 
 // Per-frame outputs, allocated once per sequence and reused.

@@ -304,6 +304,33 @@ TEST_F(TubeScene, EarlyScanLineTerminationHolesAreRecovered) {
   }
 }
 
+// Local rays one at a time (the paper's setting, --packets off) against packets of eight, with EST and without:
+// the same scan decides which pixels are cast, so the rays cast and every pixel must agree, up to float rounding.
+TEST_F(TubeScene, OneRayAtATimeEqualsPackets) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(0, 1);
+  int64_t rays = 0;
+  for (int i = 0; i < 16; ++i) {
+    const CameraFrame c = random_camera(rng, i % 2 == 1);
+    const Scene s = one_surface(-900 + 800 * u(rng));
+    for (const bool est : {false, true}) {
+      RenderOptions o;
+      o.est = o.hole_fill = est;
+      FrameStats in_packets, one_by_one;
+      const auto a = render(v_, nullptr, t_, s, c, Method::Cell, Intersection::Exact, 64, &in_packets, o);
+      o.packets = false;
+      const auto b = render(v_, nullptr, t_, s, c, Method::Cell, Intersection::Exact, 64, &one_by_one, o);
+      const Agreement d = compare(a, b, 1e-4, 1);
+      EXPECT_EQ(d.depth_mismatch, 0) << "camera " << i << (est ? " with EST" : "");
+      EXPECT_EQ(d.id_mismatch, 0) << "camera " << i << (est ? " with EST" : "");
+      EXPECT_EQ(in_packets.local_rays_per_pixel, one_by_one.local_rays_per_pixel) << "camera " << i;
+      EXPECT_EQ(in_packets.holes_detected, one_by_one.holes_detected) << "camera " << i;
+      rays += static_cast<int64_t>(in_packets.local_rays_per_pixel * 64 * 64);
+    }
+  }
+  EXPECT_GT(rays, 16 * 64 * 64) << "the cameras saw too little of the tube to compare";
+}
+
 // World geometry end to end: a sphere sampled on an oblique, anisotropic grid whose direction matrix flips an axis
 // (as a scan stored feet first is), seen by a world-coordinate camera. Every pixel's depth must be the analytic
 // distance along the contract's pixel ray to the sphere in millimetres, whatever the index-to-world mapping: a

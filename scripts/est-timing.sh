@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Frame time with and without early scan line termination (EST with hole recovery), on the scene that
 # scripts/bench-frames.sh (or scripts/prepare-scene.sh) prepared: 512x512, one thread, the wall scene over half- and
-# quarter-cell footprints and the background and combined scenes over quarter-cells (the default). Runs alternate
-# EST off and on so that a change in machine load hits both; prints the median over the runs of each run's median
-# CPU ms per frame, the mean local rays per pixel and the ratio on / off.
+# quarter-cell footprints and the background and combined scenes over quarter-cells (the default), all in packets of
+# eight local rays; then the wall with local rays one at a time (--packets off), over quarter-cells and without a
+# footprint (the paper's setting). Runs alternate EST off and on so that a change in machine load hits both; prints
+# the median over the runs of each run's median CPU ms per frame, the mean local rays per pixel and the ratio on / off.
 #
 #   scripts/est-timing.sh [--build DIR] [--scene-dir DIR] [--runs N] [--output DIR]
 #
@@ -22,7 +23,7 @@ while [[ $# -gt 0 ]]; do
     --scene-dir) dir=$(cd "$2" && pwd); shift ;;
     --runs) runs=$2; shift ;;
     --output) out=$2; shift ;;
-    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,13p' "$0"; exit 0 ;;
     *) echo "est-timing.sh: unknown option $1" >&2; exit 2 ;;
   esac
   shift
@@ -34,36 +35,42 @@ ct=$here/testdata/chest-cta/ct.nii.gz
 mkdir -p "$out"
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
-configs="surface:2 surface:4 background:4 both:4"
+# scene:footprint sub-cells (0: no footprint):packets (on, or off for one local ray at a time)
+configs="surface:2:on surface:4:on background:4:on both:4:on surface:4:off surface:0:off"
 for ((r = 1; r <= runs; r++)); do
   for c in $configs; do
-    scene=${c%%:*} sub=${c##*:}
+    IFS=: read -r scene sub packets <<<"$c"
+    footprint=(--footprint-subcells "$sub")
+    [[ $sub == 0 ]] && footprint=(--footprint off)
     for est in off on; do
       "$build/bin/verender" --volume "$ct" --labels "$dir/scene-labels.nrrd" --octree "$dir/scene.veoct" \
         --scene "$dir/$scene.json" --camera "$dir/path.json" --size 512x512 --threads 1 --est "$est" --hole-fill "$est" \
-        --footprint-subcells "$sub" --output "$work/f-%04d.png" --stats "$work/$scene-$sub-$est-$r.json" 2>/dev/null
+        "${footprint[@]}" --packets "$packets" --output "$work/f-%04d.png" --stats "$work/$c-$est-$r.json" 2>/dev/null
     done
   done
 done
 /usr/bin/python3 - "$work" "$runs" "$configs" "$out" <<'PY'
 import json, statistics, sys
 work, runs, configs, out = sys.argv[1], int(sys.argv[2]), sys.argv[3].split(), sys.argv[4]
-lines = ["| scene, footprint sub-cells | EST off: ms, rays/px | EST + recovery: ms, rays/px | time ratio |", "|---|---|---|---|"]
-csv = ["scene,footprint_subcells,frame,rays_off,rays_on,cpu_ms_off,cpu_ms_on"]
+lines = ["| scene, footprint sub-cells, local rays | EST off: ms, rays/px | EST + recovery: ms, rays/px | time ratio |",
+         "|---|---|---|---|"]
+csv = ["scene,footprint_subcells,packets,frame,rays_off,rays_on,cpu_ms_off,cpu_ms_on"]
 for c in configs:
-    scene, sub = c.split(":")
+    scene, sub, packets = c.split(":")
     row, per_frame = [], []
     for est in ("off", "on"):
-        docs = [json.load(open(f"{work}/{scene}-{sub}-{est}-{r}.json")) for r in range(1, runs + 1)]
+        docs = [json.load(open(f"{work}/{c}-{est}-{r}.json")) for r in range(1, runs + 1)]
         s = [d["summary"] for d in docs]
         row.append((statistics.median(x["cpu_ms"]["median"] for x in s), s[0]["local_rays_per_pixel"]["mean"]))
         # Rays per pixel are the same in every run; the CPU time of a frame is its median over the runs.
         per_frame.append([(f["index"], f["local_rays_per_pixel"], statistics.median(d["frames"][i]["cpu_ms"] for d in docs))
                           for i, f in enumerate(docs[0]["frames"])])
-    lines.append(f"| {scene}, {sub} | {row[0][0]:.1f}, {row[0][1]:.3f} | {row[1][0]:.1f}, {row[1][1]:.3f} | {row[1][0] / row[0][0]:.2f} |")
+    how = "in packets" if packets == "on" else "one at a time"
+    lines.append(f"| {scene}, {sub if sub != '0' else 'none'}, {how} | {row[0][0]:.1f}, {row[0][1]:.3f} | {row[1][0]:.1f}, {row[1][1]:.3f} "
+                 f"| {row[1][0] / row[0][0]:.2f} |")
     frames = [f"{off[0]} {off[1]:.4f} {on[1]:.4f} {off[2]:.2f} {on[2]:.2f}" for off, on in zip(*per_frame)]
-    csv += [f"{scene},{sub}," + f.replace(" ", ",") for f in frames]
-    if scene == "surface":  # the chart's data
+    csv += [f"{scene},{sub},{packets}," + f.replace(" ", ",") for f in frames]
+    if scene == "surface" and packets == "on":  # the chart's data
         open(f"{out}/wall-{sub}.dat", "w").write("\n".join(frames) + "\n")
 open(f"{out}/est-timing.md", "w").write("\n".join(lines) + "\n")
 open(f"{out}/est-frames.csv", "w").write("\n".join(csv) + "\n")

@@ -65,7 +65,7 @@ int main(int argc, char** argv) {
   ve::add_version(app);
   std::string volume_path, labels_path, octree_path, scene_path, camera_path, size = "512x512", output;
   std::string frames_spec, shard, method = "cell", intersection = "exact", stats_path, depth_pattern, ids_pattern,
-                                  rays_pattern, est = "off", hole_fill = "off", footprint = "on", est_rule = "after-hit";
+                                  rays_pattern, est = "off", hole_fill = "off", footprint = "on", est_rule = "after-hit", packets = "on";
   int threads = 0, tile = ve::RenderOptions{}.tile_size, footprint_subcells = ve::RenderOptions{}.footprint_subcells,
       png_compression = 1;
   double footprint_min_pixels = ve::RenderOptions{}.footprint_min_pixels_per_cell,
@@ -114,6 +114,8 @@ int main(int argc, char** argv) {
                                          "the first blank pixel, as the paper words it")
       ->check(CLI::IsMember({"after-hit", "first-blank"}));
   app.add_option("--hole-fill", hole_fill, "Recover pixels EST left blank: on | off")->check(CLI::IsMember({"on", "off"}));
+  app.add_option("--packets", packets, "Local rays eight at a time (on) or one at a time, as in the paper (off)")
+      ->check(CLI::IsMember({"on", "off"}))->capture_default_str();
   return ve::run_tool(app, argc, argv, [&] {
     int w = 0, h = 0;
     parse_size(size, w, h);
@@ -148,6 +150,7 @@ int main(int argc, char** argv) {
     opt.subcell_min_pixels_per_cell = subcell_min_pixels;
     opt.est_after_hit = est_rule == "after-hit";
     opt.hole_fill = hole_fill == "on";
+    opt.packets = packets == "on";
     ve::Renderer renderer(scan, lp, octree, scene, opt, scene_path);
     ve::FrameImages img;
     img.width = w;
@@ -161,6 +164,7 @@ int main(int argc, char** argv) {
     stats["est"] = opt.est;
     stats["footprint"] = opt.footprint;
     stats["hole_fill"] = opt.hole_fill;
+    stats["packets"] = opt.packets;
     stats["frames"] = nlohmann::json::array();
     std::vector<double> times, cpu, rays, cells, hits;
     auto write_stats = [&](bool interrupted) {
