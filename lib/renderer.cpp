@@ -73,7 +73,8 @@ struct alignas(64) Scratch {
   std::vector<uint64_t> est_hit, est_skipped;
   std::vector<uint64_t> column_hit, column_stopped;  // per tile column, for the column orders
   // EST's pixels in scan order, for packets: one pixel from each of up to eight lines (row orders, est_line_begin
-  // marking where each line starts), or a row's pixels, each on a column line of its own (column orders).
+  // marking where each line starts), or a row's pixels, each on a column line of its own (column orders); then
+  // each recovery round's pixels.
   struct PixelRef {
     int x, y;
     int8_t axis, side;
@@ -1177,6 +1178,14 @@ struct Engine {
     std::vector<PixelRef>& pixels = sc.est_pixels;
     PixelRef batch[kPacketLanes];
     Visit visits[kPacketLanes];
+    // Casts `list` eight pixels at a time, then calls done(pixel, visit) for each.
+    auto cast_in_packets = [&](const std::vector<PixelRef>& list, auto&& done) {
+      for (std::size_t k0 = 0; k0 < list.size(); k0 += kPacketLanes) {
+        const int count = static_cast<int>(std::min<std::size_t>(kPacketLanes, list.size() - k0));
+        cast_batch(count, &list[k0], visits);
+        for (int i = 0; i < count; ++i) done(list[k0 + static_cast<std::size_t>(i)], visits[i]);
+      }
+    };
     if (rows) {
       // Each line's open pixels in scan order; then the lines go eight at a time, one pixel of each per batch, and
       // every line decides on its next pixel only once its last one's outcome is known, as a line cast alone would.
@@ -1246,23 +1255,18 @@ struct Engine {
           for (bits &= ~stopped; bits; bits &= bits - 1)
             pixels.push_back({tile.x0 + 64 * w + std::countr_zero(bits), row.y, span.axis, span.side});
         });
-        for (std::size_t k0 = 0; k0 < pixels.size(); k0 += kPacketLanes) {
-          const int count = static_cast<int>(std::min<std::size_t>(kPacketLanes, pixels.size() - k0));
-          cast_batch(count, &pixels[k0], visits);
-          for (int i = 0; i < count; ++i) {
-            const PixelRef& px = pixels[k0 + static_cast<std::size_t>(i)];
-            const int lx = px.x - tile.x0;
-            const uint64_t bit = uint64_t{1} << (lx & 63);
-            uint64_t& column_hit = sc.column_hit[static_cast<std::size_t>(lx >> 6)];
-            if (visits[i] == Visit::Hit) {
-              if (record) sc.est_hit[at + static_cast<std::size_t>(lx >> 6)] |= bit;
-              column_hit |= bit;
-              any_hit = true;
-            } else if (visits[i] == Visit::Blank && ((column_hit & bit) || !after_hit) && !critical_ahead(px.x, px.y)) {
-              sc.column_stopped[static_cast<std::size_t>(lx >> 6)] |= bit;
-            }
+        cast_in_packets(pixels, [&](const PixelRef& px, Visit v) {
+          const int lx = px.x - tile.x0;
+          const uint64_t bit = uint64_t{1} << (lx & 63);
+          uint64_t& column_hit = sc.column_hit[static_cast<std::size_t>(lx >> 6)];
+          if (v == Visit::Hit) {
+            if (record) sc.est_hit[at + static_cast<std::size_t>(lx >> 6)] |= bit;
+            column_hit |= bit;
+            any_hit = true;
+          } else if (v == Visit::Blank && ((column_hit & bit) || !after_hit) && !critical_ahead(px.x, px.y)) {
+            sc.column_stopped[static_cast<std::size_t>(lx >> 6)] |= bit;
           }
-        }
+        });
       }
     }
     if (!record || !any_skipped) return;
@@ -1275,7 +1279,7 @@ struct Engine {
     sc.row_of.assign(static_cast<std::size_t>(sc.gh), -1);
     for (std::size_t ri = 0; ri < sc.rows.size(); ++ri) sc.row_of[static_cast<std::size_t>(sc.rows[ri].y - sc.gy0)] = static_cast<int>(ri);
     const bool everything = !any_hit;
-    std::vector<PixelRef>& round = sc.est_pixels;
+    std::vector<PixelRef>& round = sc.est_pixels;  // the scan's list, done with
     for (bool grew = true; grew;) {
       grew = false;
       round.clear();
@@ -1306,16 +1310,12 @@ struct Engine {
           }
         }
       sc.holes_detected += static_cast<int64_t>(round.size());
-      for (std::size_t k0 = 0; k0 < round.size(); k0 += kPacketLanes) {
-        const int count = static_cast<int>(std::min<std::size_t>(kPacketLanes, round.size() - k0));
-        cast_batch(count, &round[k0], visits);
-        for (int i = 0; i < count; ++i)
-          if (visits[i] == Visit::Hit) {
-            ++sc.holes_filled;
-            mark(sc.est_hit, round[k0 + static_cast<std::size_t>(i)].x, round[k0 + static_cast<std::size_t>(i)].y);
-            grew = true;
-          }
-      }
+      cast_in_packets(round, [&](const PixelRef& px, Visit v) {
+        if (v != Visit::Hit) return;
+        ++sc.holes_filled;
+        mark(sc.est_hit, px.x, px.y);
+        grew = true;
+      });
     }
   }
 
