@@ -12,8 +12,8 @@
 // side by side, the two walls of a bronchus): a line that has crossed one and found a blank pixel may still have the
 // next ahead, with normals as calm as the first's, so such a macro-cell gets no EST.
 // A macro-cell whose normals do not agree at all, with too many critical cells, or whose projection is small for
-// its number of surface cells, gets no EST. What the
-// representative normals miss is caught afterwards by hole recovery (renderer.cpp).
+// its number of surface cells (RenderOptions::est_min_pixels_per_cell), gets no EST. What the representative
+// normals miss is caught afterwards by hole recovery (renderer.cpp).
 #pragma once
 #include <bit>
 #include <cmath>
@@ -26,10 +26,6 @@ struct EstParameters {
   double deviation_cos = 0.5;     // angle to the mean normal above 60 degrees makes a cell critical
   double coherence = 0.6;         // |sum of unit normals| / count below this: no EST in the macro-cell
   int max_critical_rects = 24;    // more critical cells than this: no EST in the macro-cell
-  // Fewer projected pixels per surface cell than this: no EST in the macro-cell. A scan line can only save the
-  // pixels beyond its stop, while the set-up costs a normal and a screen-space test per surface cell; far away,
-  // where a cell covers a pixel or two, the set-up costs more than the rays it could save.
-  double min_pixels_per_cell = 4;
 };
 
 enum class ScanOrder : uint8_t { LeftToRight, RightToLeft, TopToBottom, BottomToTop };

@@ -965,7 +965,7 @@ struct Engine {
       if (!row_limits(sc, row, footprint, lo, hi)) continue;
       for (int k = 0; k < row.count; ++k) pixels += std::max(0, std::min(row.spans[k].x_end, hi) - std::max(row.spans[k].x_begin, lo));
     }
-    if (static_cast<double>(pixels) < prm.min_pixels_per_cell * static_cast<double>(surface_cells)) return false;
+    if (static_cast<double>(pixels) < R.options.est_min_pixels_per_cell * static_cast<double>(surface_cells)) return false;
     if (!one_piece) return false;  // several sheets
     double sum[3] = {0, 0, 0};
     int count = 0;

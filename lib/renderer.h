@@ -36,6 +36,10 @@ struct RenderOptions {
   bool est = false;        // early scan line termination (section 5.2)
   bool hole_fill = false;  // recover pixels EST left wrongly blank
   bool est_after_hit = true;  // a line stops only at a blank after a hit (false: the paper's first blank)
+  // No EST in macro-cells whose projection (within the tile) has fewer pixels than this per surface cell: a line can
+  // only save the pixels beyond its stop, while the set-up costs a normal and a screen-space test per surface cell,
+  // so far away, where a cell covers a pixel or two, it costs more than the rays it could save.
+  double est_min_pixels_per_cell = 4;
   // Local rays eight at a time through the same cells (packet_walk.h), or one at a time as the paper casts them:
   // EST saves lanes of packets but whole rays of single casts, so its gain is measured with both.
   bool packets = true;

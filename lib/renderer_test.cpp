@@ -331,6 +331,38 @@ TEST_F(TubeScene, OneRayAtATimeEqualsPackets) {
   EXPECT_GT(rays, 16 * 64 * 64) << "the cameras saw too little of the tube to compare";
 }
 
+// The pixels-per-surface-cell gate decides which macro-cells use EST: a gate no macro-cell passes must render
+// exactly what EST off renders, with the same rays and no holes; opening EST to every macro-cell (gate 0) must cast
+// no more rays in all than the default gate, since each macro-cell it adds casts a subset of its pixels.
+TEST_F(TubeScene, EstGateChoosesTheMacroCellsThatUseEst) {
+  std::mt19937 rng(23);
+  std::uniform_real_distribution<double> u(0, 1);
+  double rays_default = 0, rays_everywhere = 0;
+  for (int i = 0; i < 12; ++i) {
+    const CameraFrame c = random_camera(rng, i % 2 == 1);
+    const Scene s = one_surface(-900 + 800 * u(rng));
+    RenderOptions o;
+    FrameStats off, closed, everywhere, by_default;
+    const auto a = render(v_, nullptr, t_, s, c, Method::Cell, Intersection::Exact, 64, &off, o);
+    o.est = o.hole_fill = true;
+    o.est_min_pixels_per_cell = 1e9;
+    const auto b = render(v_, nullptr, t_, s, c, Method::Cell, Intersection::Exact, 64, &closed, o);
+    const Agreement d = compare(a, b, 0, 0);
+    EXPECT_EQ(d.depth_mismatch, 0) << "camera " << i;
+    EXPECT_EQ(d.id_mismatch, 0) << "camera " << i;
+    EXPECT_EQ(off.local_rays_per_pixel, closed.local_rays_per_pixel) << "camera " << i;
+    EXPECT_EQ(closed.holes_detected, 0) << "camera " << i;
+    o.est_min_pixels_per_cell = RenderOptions{}.est_min_pixels_per_cell;
+    render(v_, nullptr, t_, s, c, Method::Cell, Intersection::Exact, 64, &by_default, o);
+    o.est_min_pixels_per_cell = 0;
+    render(v_, nullptr, t_, s, c, Method::Cell, Intersection::Exact, 64, &everywhere, o);
+    rays_default += by_default.local_rays_per_pixel;
+    rays_everywhere += everywhere.local_rays_per_pixel;
+  }
+  EXPECT_LE(rays_everywhere, rays_default);
+  EXPECT_GT(rays_default, 0);
+}
+
 // World geometry end to end: a sphere sampled on an oblique, anisotropic grid whose direction matrix flips an axis
 // (as a scan stored feet first is), seen by a world-coordinate camera. Every pixel's depth must be the analytic
 // distance along the contract's pixel ray to the sphere in millimetres, whatever the index-to-world mapping: a

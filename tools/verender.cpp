@@ -69,7 +69,8 @@ int main(int argc, char** argv) {
   int threads = 0, tile = ve::RenderOptions{}.tile_size, footprint_subcells = ve::RenderOptions{}.footprint_subcells,
       png_compression = 1;
   double footprint_min_pixels = ve::RenderOptions{}.footprint_min_pixels_per_cell,
-         subcell_min_pixels = ve::RenderOptions{}.subcell_min_pixels_per_cell;
+         subcell_min_pixels = ve::RenderOptions{}.subcell_min_pixels_per_cell,
+         est_min_pixels = ve::RenderOptions{}.est_min_pixels_per_cell;
   bool depth_any = false;
   app.add_option("--volume", volume_path, "The scan")->required();
   app.add_option("--labels", labels_path, "Label volume the octree was built with");
@@ -113,6 +114,9 @@ int main(int argc, char** argv) {
   app.add_option("--est-rule", est_rule, "after-hit: a scan line stops at a blank pixel after a hit; first-blank: at "
                                          "the first blank pixel, as the paper words it")
       ->check(CLI::IsMember({"after-hit", "first-blank"}));
+  app.add_option("--est-min-pixels", est_min_pixels,
+                 "No EST in macro-cells whose projection has fewer pixels than this per surface cell")
+      ->check(CLI::Range(0.0, 1e6))->capture_default_str();
   app.add_option("--hole-fill", hole_fill, "Recover pixels EST left blank: on | off")->check(CLI::IsMember({"on", "off"}));
   app.add_option("--packets", packets, "Local rays eight at a time (on) or one at a time, as in the paper (off)")
       ->check(CLI::IsMember({"on", "off"}))->capture_default_str();
@@ -149,6 +153,7 @@ int main(int argc, char** argv) {
     opt.footprint_min_pixels_per_cell = footprint_min_pixels;
     opt.subcell_min_pixels_per_cell = subcell_min_pixels;
     opt.est_after_hit = est_rule == "after-hit";
+    opt.est_min_pixels_per_cell = est_min_pixels;
     opt.hole_fill = hole_fill == "on";
     opt.packets = packets == "on";
     ve::Renderer renderer(scan, lp, octree, scene, opt, scene_path);
@@ -164,6 +169,8 @@ int main(int argc, char** argv) {
     stats["est"] = opt.est;
     stats["footprint"] = opt.footprint;
     stats["hole_fill"] = opt.hole_fill;
+    stats["est_rule"] = est_rule;
+    stats["est_min_pixels"] = opt.est_min_pixels_per_cell;
     stats["packets"] = opt.packets;
     stats["frames"] = nlohmann::json::array();
     std::vector<double> times, cpu, rays, cells, hits;
