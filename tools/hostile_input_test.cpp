@@ -460,6 +460,10 @@ std::vector<Case> json_cases() {
       {"camera unknown coordinates", render("--camera camera-coordinates.json"), 1, "camera-coordinates.json"},
       {"camera eye a string", render("--camera camera-eye-string.json"), 1, "camera-eye-string.json"},
       {"camera missing", render("--camera no-such-camera.json"), 1, "no-such-camera.json"},
+      // Numeric options: NaN passes CLI11's range checks unless refused
+      {"EST gate NaN", render("--est-min-pixels nan"), 2, "--est-min-pixels"},
+      {"footprint gate NaN", render("--footprint-min-pixels nan"), 2, "--footprint-min-pixels"},
+      {"sub-cell gate NaN", render("--subcell-min-pixels NaN"), 2, "--subcell-min-pixels"},
       // Markers and seeds
       {"markers outside the volume", "vesegment markers --input ct.nrrd --markers markers-outside.json --output m.nrrd",
        1, "markers-outside.json"},

@@ -1,7 +1,9 @@
 // The shared front-end skeleton of every tool: CLI11 parsing and the documented exit codes.
 #pragma once
 #include <CLI/CLI.hpp>
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <new>
 #include <string>
 
@@ -9,6 +11,19 @@
 #include "interrupt.h"
 
 namespace ve {
+
+// CLI::Range lets NaN through (every comparison with it is false), so numeric options that reach the renderer chain
+// this check as well.
+inline CLI::Validator finite_number() {
+  return CLI::Validator(
+      [](std::string& text) -> std::string {
+        char* end = nullptr;
+        const double v = std::strtod(text.c_str(), &end);
+        if (text.empty() || *end != '\0' || !std::isfinite(v)) return "Value " + text + " is not a finite number";
+        return {};
+      },
+      "FINITE");
+}
 
 // Parses the command line, runs `body`, and maps what it throws to one line on stderr and an exit code:
 // 0 success, 1 bad input or I/O (InputError and other runtime errors), 2 usage, 130 interrupted.

@@ -106,17 +106,17 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({1, 2, 4}))->capture_default_str();
   app.add_option("--footprint-min-pixels", footprint_min_pixels,
                  "No footprint in macro-cells with fewer open pixels than this per surface cell (0: always)")
-      ->check(CLI::Range(0.0, 1e6))->capture_default_str();
+      ->check(ve::finite_number())->check(CLI::Range(0.0, 1e6))->capture_default_str();
   app.add_option("--subcell-min-pixels", subcell_min_pixels,
                  "Whole-cell footprint in macro-cells with fewer open pixels than this per surface cell (0: always "
                  "sub-cells)")
-      ->check(CLI::Range(0.0, 1e6))->capture_default_str();
+      ->check(ve::finite_number())->check(CLI::Range(0.0, 1e6))->capture_default_str();
   app.add_option("--est-rule", est_rule, "after-hit: a scan line stops at a blank pixel after a hit; first-blank: at "
                                          "the first blank pixel, as the paper words it")
       ->check(CLI::IsMember({"after-hit", "first-blank"}));
   app.add_option("--est-min-pixels", est_min_pixels,
                  "No EST in macro-cells whose projection has fewer pixels than this per surface cell")
-      ->check(CLI::Range(0.0, 1e6))->capture_default_str();
+      ->check(ve::finite_number())->check(CLI::Range(0.0, 1e6))->capture_default_str();
   app.add_option("--hole-fill", hole_fill, "Recover pixels EST left blank: on | off")->check(CLI::IsMember({"on", "off"}));
   app.add_option("--packets", packets, "Local rays eight at a time (on) or one at a time, as in the paper (off)")
       ->check(CLI::IsMember({"on", "off"}))->capture_default_str();
