@@ -699,7 +699,8 @@ struct Engine {
     ScanOrder order = ScanOrder::LeftToRight;
     // EST asked for; est_setup decides whether this macro-cell may use it.
     if (R.options.est && rr == RasterResult::Spans &&
-        est_setup(m, box, act, nact, nact == 1 ? ents[0]->one_piece : one_piece(combined, n), sub != 0, sc, order)) {
+        est_setup(m, box, act, nact, [&] { return nact == 1 ? ents[0]->one_piece : one_piece(combined, n); }, sub != 0,
+                  sc, order)) {
       using PixelRef = Scratch::PixelRef;
       if (packets) {
         scan_est(order, sub != 0, mask, sc, [&](int count, const PixelRef* px, Visit* visits) {
@@ -952,8 +953,10 @@ struct Engine {
 
   // ---- early scan line termination (section 5.2; criteria in est.h) ----
   // Decides the scan order and the critical region of a macro-cell; false when EST must not be used in it.
-  bool est_setup(const Int3& m, const IBox& box, const ActiveSurface* act, int nact, bool one_piece, bool footprint,
-                 Scratch& sc, ScanOrder& order) {
+  // is_one_piece() is asked only once the cheap pixel gate has passed: with several surfaces it is a flood fill.
+  template <class IsOnePiece>
+  bool est_setup(const Int3& m, const IBox& box, const ActiveSurface* act, int nact, IsOnePiece&& is_one_piece,
+                 bool footprint, Scratch& sc, ScanOrder& order) {
     const EstParameters prm;
     sc.critical.clear();
     int64_t surface_cells = 0;
@@ -966,7 +969,7 @@ struct Engine {
       for (int k = 0; k < row.count; ++k) pixels += std::max(0, std::min(row.spans[k].x_end, hi) - std::max(row.spans[k].x_begin, lo));
     }
     if (static_cast<double>(pixels) < R.options.est_min_pixels_per_cell * static_cast<double>(surface_cells)) return false;
-    if (!one_piece) return false;  // several sheets
+    if (!is_one_piece()) return false;  // several sheets
     double sum[3] = {0, 0, 0};
     int count = 0;
     struct CellNormal {
