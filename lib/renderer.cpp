@@ -104,7 +104,7 @@ struct alignas(64) Scratch {
   std::vector<Ray<float>> rays;  // the current tile's pixel rays
   std::vector<double> column_offsets;  // PixelCamera::offset_r of the tile's columns
   PixelRect ray_rect{0, 0, 0, 0};
-  int64_t local_rays = 0, macro_cells = 0, pixels_hit = 0;
+  int64_t local_rays = 0, ray_packets = 0, macro_cells = 0, pixels_hit = 0;
   // Pixels of the current tile not yet terminated; only this thread touches it.
   int32_t tile_open = 0;
   // The tile's pixels not yet terminated (plane 0), and per surface s those where s is not yet composited (plane
@@ -659,6 +659,7 @@ struct Engine {
       // The packet finds its lanes' start cells itself, and says which rays entered the box. Even a packet of one
       // lane costs fewer instructions than the scalar local ray (its root refinement).
       const uint32_t started = trace_packet(batch, box, m, act, surfaces, nact, combined);
+      ++sc.ray_packets;
       for (uint32_t b = started; b; b &= b - 1) {
         ++sc.local_rays;
         ++out.rays[static_cast<std::size_t>(batch.px[std::countr_zero(b)])];
@@ -1521,7 +1522,7 @@ void Renderer::Impl::render_tiles(FrameImages& out) {
   threads = std::min(threads, ntiles);
   if (static_cast<int>(scratch.size()) < threads) scratch.resize(static_cast<std::size_t>(threads));
   for (Scratch& sc : scratch) {  // all of them: render() sums every thread's counters
-    sc.local_rays = sc.macro_cells = sc.pixels_hit = 0;
+    sc.local_rays = sc.ray_packets = sc.macro_cells = sc.pixels_hit = 0;
     sc.holes_detected = sc.holes_filled = 0;
   }
   auto work = [&](int ti) {
@@ -1632,6 +1633,7 @@ FrameStats Renderer::Impl::render(const CameraFrame& camera, FrameImages& out) {
   st.cpu_ms = cpu_now() - cpu0;
   for (const auto& sc : scratch) {
     st.local_rays += sc.local_rays;
+    st.ray_packets += sc.ray_packets;
     st.macro_cells_rasterized += sc.macro_cells;
     st.holes_detected += sc.holes_detected;
     st.holes_filled += sc.holes_filled;

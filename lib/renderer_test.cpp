@@ -325,6 +325,9 @@ TEST_F(TubeScene, OneRayAtATimeEqualsPackets) {
       EXPECT_EQ(d.id_mismatch, 0) << "camera " << i << (est ? " with EST" : "");
       EXPECT_EQ(in_packets.local_rays_per_pixel, one_by_one.local_rays_per_pixel) << "camera " << i;
       EXPECT_EQ(in_packets.holes_detected, one_by_one.holes_detected) << "camera " << i;
+      // Eight lanes a packet at most; the scalar path traces none.
+      EXPECT_GE(in_packets.ray_packets * 8, in_packets.local_rays) << "camera " << i;
+      EXPECT_EQ(one_by_one.ray_packets, 0) << "camera " << i;
       rays += static_cast<int64_t>(in_packets.local_rays_per_pixel * 64 * 64);
     }
   }

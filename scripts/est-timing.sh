@@ -3,12 +3,14 @@
 # scripts/bench-frames.sh (or scripts/prepare-scene.sh) prepared: 512x512, one thread. The wall scene over half- and
 # quarter-cell footprints and the background and combined scenes over quarter-cells (the default), all in packets of
 # eight local rays; the wall over quarter-cells with EST's pixels-per-surface-cell gate swept (--est-min-pixels 0 to
-# 256: EST in more or fewer macro-cells); then the wall with local rays one at a time (--packets off), over
-# quarter-cells and without a footprint (the paper's setting), there also with the paper's first-blank rule. Runs
-# alternate EST off and on so that a change in machine load hits both (EST off is rendered once a run for every
-# scene, footprint and packet setting); prints the median over the runs of each run's median CPU ms per frame, the
-# mean local rays per pixel, the ratio on / off, the time EST adds per local ray it saves beside what a local ray costs
-# on average, and the pixels whose depth differs from EST off by more than 0.01 mm (one more, untimed, run).
+# 256: EST in more or fewer macro-cells); the wall in packets without a footprint, where EST saves the most rays,
+# under both rules; then the wall with local rays one at a time (--packets off), over quarter-cells and without a
+# footprint (the paper's setting), there also with the paper's first-blank rule. Runs alternate EST off and on so
+# that a change in machine load hits both (EST off is rendered once a run for every scene, footprint and packet
+# setting); prints the median over the runs of each run's median CPU ms per frame, the mean local rays per pixel,
+# the ratio on / off, the time EST adds per local ray it saves beside what a local ray costs on average, the packets
+# of local rays traced a frame, and the pixels whose depth differs from EST off by more than 0.01 mm (one more,
+# untimed, run).
 #
 #   scripts/est-timing.sh [--build DIR] [--scene-dir DIR] [--runs N] [--output DIR]
 #
@@ -28,7 +30,7 @@ while [[ $# -gt 0 ]]; do
     --scene-dir) dir=$(cd "$2" && pwd); shift ;;
     --runs) runs=$2; shift ;;
     --output) out=$2; shift ;;
-    -h|--help) sed -n '2,19p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
     *) echo "est-timing.sh: unknown option $1" >&2; exit 2 ;;
   esac
   shift
@@ -43,7 +45,8 @@ trap 'rm -rf "$work"' EXIT
 # scene:footprint sub-cells (0: no footprint):packets (on, or off for one local ray at a time):EST rule:EST gate
 configs="surface:2:on:after-hit:4 surface:4:on:after-hit:4 surface:4:on:after-hit:0 surface:4:on:after-hit:16
   surface:4:on:after-hit:64 surface:4:on:after-hit:256 background:4:on:after-hit:4 both:4:on:after-hit:4
-  surface:4:off:after-hit:4 surface:0:off:after-hit:4 surface:0:off:first-blank:4"
+  surface:0:on:after-hit:4 surface:0:on:first-blank:4 surface:4:off:after-hit:4 surface:0:off:after-hit:4
+  surface:0:off:first-blank:4"
 configs=$(echo $configs)
 render() {  # render NAME SCENE SUB PACKETS EST RULE GATE [extra verender arguments]
   local name=$1 scene=$2 sub=$3 packets=$4 est=$5 rule=$6 gate=$7
@@ -85,8 +88,9 @@ import json, statistics, sys
 work, runs, configs, out = sys.argv[1], int(sys.argv[2]), sys.argv[3].split(), sys.argv[4]
 pixels = 512 * 512
 lines = ["| scene, footprint sub-cells, local rays, EST rule, gate | EST off: ms, rays/px | EST + recovery: ms, rays/px "
-         "| time ratio | ns added per local ray saved; ns per local ray, EST off | pixels off by > 0.01 mm, all frames |",
-         "|---|---|---|---|---|---|"]
+         "| time ratio | ns added per local ray saved; ns per local ray, EST off | packets a frame, EST off -> on "
+         "| pixels off by > 0.01 mm, all frames |",
+         "|---|---|---|---|---|---|---|"]
 csv = ["scene,footprint_subcells,packets,rule,gate,frame,rays_off,rays_on,cpu_ms_off,cpu_ms_on"]
 tradeoff = []
 for c in configs:
@@ -96,11 +100,14 @@ for c in configs:
     for name in (f"{base}-off", f"{c}-on"):
         docs = [json.load(open(f"{work}/{name}-{r}.json")) for r in range(1, runs + 1)]
         s = [d["summary"] for d in docs]
-        row.append((statistics.median(x["cpu_ms"]["median"] for x in s), s[0]["local_rays_per_pixel"]["mean"]))
+        row.append((statistics.median(x["cpu_ms"]["median"] for x in s), s[0]["local_rays_per_pixel"]["mean"],
+                    s[0]["ray_packets"]["mean"]))
         # Rays per pixel are the same in every run; the CPU time of a frame is its median over the runs.
         per_frame.append([(f["index"], f["local_rays_per_pixel"], statistics.median(d["frames"][i]["cpu_ms"] for d in docs))
                           for i, f in enumerate(docs[0]["frames"])])
-    (t_off, r_off), (t_on, r_on) = row
+    (t_off, r_off, p_off), (t_on, r_on, p_on) = row
+    # A packet costs about the same with one lane busy as with eight: rays EST saves pay only as packets saved.
+    packet_counts = f"{p_off:.0f} -> {p_on:.0f} ({100 * (p_on / p_off - 1):+.1f} %)" if p_off > 0 else "one at a time"
     saved = (r_off - r_on) * pixels
     per_saved = f"{1e6 * (t_on - t_off) / saved:.0f}" if saved > 0 else "none saved"
     per_ray = 1e6 * t_off / (r_off * pixels)
@@ -113,7 +120,7 @@ for c in configs:
         accuracy = "not compared"
     how = "in packets" if packets == "on" else "one at a time"
     lines.append(f"| {scene}, {sub if sub != '0' else 'none'}, {how}, {rule}, {gate} | {t_off:.1f}, {r_off:.3f} "
-                 f"| {t_on:.1f}, {r_on:.3f} | {t_on / t_off:.2f} | {per_saved}; {per_ray:.0f} | {accuracy} |")
+                 f"| {t_on:.1f}, {r_on:.3f} | {t_on / t_off:.2f} | {per_saved}; {per_ray:.0f} | {packet_counts} | {accuracy} |")
     frames = [f"{off[0]} {off[1]:.4f} {on[1]:.4f} {off[2]:.2f} {on[2]:.2f}" for off, on in zip(*per_frame)]
     csv += [f"{scene},{sub},{packets},{rule},{gate}," + f.replace(" ", ",") for f in frames]
     if scene == "surface" and packets == "on" and rule == "after-hit" and gate == "4":  # the per-frame chart's data

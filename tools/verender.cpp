@@ -173,13 +173,14 @@ int main(int argc, char** argv) {
     stats["est_min_pixels"] = opt.est_min_pixels_per_cell;
     stats["packets"] = opt.packets;
     stats["frames"] = nlohmann::json::array();
-    std::vector<double> times, cpu, rays, cells, hits;
+    std::vector<double> times, cpu, rays, packet_counts, cells, hits;
     auto write_stats = [&](bool interrupted) {
       if (stats_path.empty()) return;
       stats["summary"] = {{"frames", times.size()},
                           {"time_ms", to_json(summarize(times))},
                           {"cpu_ms", to_json(summarize(cpu))},
                           {"local_rays_per_pixel", to_json(summarize(rays))},
+                          {"ray_packets", to_json(summarize(packet_counts))},
                           {"macro_cells_rasterized", to_json(summarize(cells))},
                           {"pixels_hit", to_json(summarize(hits))}};
       stats["interrupted"] = interrupted;
@@ -208,6 +209,7 @@ int main(int argc, char** argv) {
                                    {"time_ms", st.time_ms},
                                    {"cpu_ms", st.cpu_ms},
                                    {"local_rays_per_pixel", st.local_rays_per_pixel},
+                                   {"ray_packets", st.ray_packets},
                                    {"macro_cells_rasterized", st.macro_cells_rasterized},
                                    {"pixels_hit", st.pixels_hit},
                                    {"holes_detected", st.holes_detected},
@@ -215,6 +217,7 @@ int main(int argc, char** argv) {
         times.push_back(st.time_ms);
         cpu.push_back(st.cpu_ms);
         rays.push_back(st.local_rays_per_pixel);
+        packet_counts.push_back(static_cast<double>(st.ray_packets));
         cells.push_back(static_cast<double>(st.macro_cells_rasterized));
         hits.push_back(static_cast<double>(st.pixels_hit));
         write_stats(false);
