@@ -60,8 +60,9 @@ struct FrameStats {
   double cpu_ms = 0;  // CPU time of all render threads: steadier than time_ms on a shared machine
   int64_t local_rays = 0;
   double local_rays_per_pixel = 0;
-  // Packets of up to eight local rays traced together (0 with RenderOptions::packets off). A packet costs about the
-  // same with one lane busy as with eight, so a speed-up that saves lanes without saving packets saves little.
+  // Packets of up to eight local rays traced together; rays cast one at a time (RenderOptions::packets off, the
+  // conventional method, artificial fields) count none. A packet costs about the same with one lane busy as with
+  // eight, so a speed-up that saves lanes without saving packets saves little.
   int64_t ray_packets = 0;
   int64_t macro_cells_rasterized = 0;
   int64_t pixels_hit = 0;
