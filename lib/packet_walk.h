@@ -164,6 +164,7 @@ struct CellCubics {
 template <class T, class L>
 inline CellCubics cell_cubics(const PacketField<T, L>& field, float iso, const __m256i c[3], const __m256 e[3],
                               const __m256 d[3], __m256 t_in, __m256 t_out, __m256i candidate) {
+  static_assert(sizeof(L) == 1 || sizeof(L) == 2, "label volumes are 8 or 16 bits: the gather's scale is sizeof(L)");
   const int* voxel_pairs = reinterpret_cast<const int*>(field.scan);
   const int* label_pairs = reinterpret_cast<const int*>(field.labels);
   const __m256i vsy = _mm256_set1_epi32(static_cast<int32_t>(field.sy)),
@@ -190,7 +191,7 @@ inline CellCubics cell_cubics(const PacketField<T, L>& field, float iso, const _
     if (field.labels) {
       // Eight-bit labels: the gather at voxel i holds labels i to i + 3 (walk_packet keeps i + 3 inside).
       const __m256i pairs =
-          _mm256_mask_i32gather_epi32(zero_i, label_pairs, rows[r], candidate, std::is_same_v<L, uint8_t> ? 1 : 2);
+          _mm256_mask_i32gather_epi32(zero_i, label_pairs, rows[r], candidate, sizeof(L));
       const __m256i low = std::is_same_v<L, uint8_t> ? _mm256_set1_epi32(0xff) : _mm256_set1_epi32(0xffff);
       const int shift = std::is_same_v<L, uint8_t> ? 8 : 16;
       own_lo = _mm256_castsi256_ps(_mm256_cmpeq_epi32(_mm256_and_si256(pairs, low), object_label));
