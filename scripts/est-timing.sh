@@ -123,7 +123,8 @@ for c in configs:
                  f"| {t_on:.1f}, {r_on:.3f} | {t_on / t_off:.2f} | {per_saved}; {per_ray:.0f} | {packet_counts} | {accuracy} |")
     frames = [f"{off[0]} {off[1]:.4f} {on[1]:.4f} {off[2]:.2f} {on[2]:.2f}" for off, on in zip(*per_frame)]
     csv += [f"{scene},{sub},{packets},{rule},{gate}," + f.replace(" ", ",") for f in frames]
-    if scene == "surface" and packets == "on" and rule == "after-hit" and gate == "4":  # the per-frame chart's data
+    # The per-frame chart's data: the wall over half- and quarter-cells.
+    if scene == "surface" and sub in ("2", "4") and packets == "on" and rule == "after-hit" and gate == "4":
         open(f"{out}/wall-{sub}.dat", "w").write("\n".join(frames) + "\n")
     if scene == "surface" and sub == "4" and packets == "on" and rule == "after-hit":
         tradeoff.append((float(gate), r_on, t_on, r_off, t_off))
