@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <sstream>
 
 #include "error.h"
 #include "gradient.h"
@@ -164,7 +165,8 @@ double volume_preserving_level(const std::vector<float>& d, const std::array<int
 SdfField sdf_field(const Volume& labels, uint32_t label, const SdfOptions& o, const std::string& file) {
   if (!(o.slope > 0) || !std::isfinite(o.slope)) throw UsageError("--slope must be a positive number");
   if (!std::isfinite(o.iso)) throw UsageError("--iso must be finite");
-  if (o.smooth_mm < 0 || o.margin_mm < 0) throw UsageError("--smooth-mm and --margin-mm must not be negative");
+  if (!(o.smooth_mm >= 0) || !(o.margin_mm >= 0) || !std::isfinite(o.smooth_mm) || !std::isfinite(o.margin_mm))
+    throw UsageError("--smooth-mm and --margin-mm must be finite and not negative");
   const Grid& g = labels.grid();
   if (is_float(labels.type())) throw InputError(file, "is no label volume: its voxels are float");
   std::array<int64_t, 3> lo{g.size[0], g.size[1], g.size[2]}, hi{-1, -1, -1};
@@ -187,7 +189,17 @@ SdfField sdf_field(const Volume& labels, uint32_t label, const SdfOptions& o, co
   const double mean_spacing = (g.spacing[0] + g.spacing[1] + g.spacing[2]) / 3.0;
   const double max_spacing = std::max({g.spacing[0], g.spacing[1], g.spacing[2]});
   const double sigma = o.smooth_mm > 0 ? o.smooth_mm : mean_spacing;
-  const double margin = o.margin_mm > 0 ? o.margin_mm : 3.0 * sigma + 3.0 * max_spacing;
+  double longest = 0;
+  for (int a = 0; a < 3; ++a) longest = std::max(longest, static_cast<double>(g.size[a]) * g.spacing[a]);
+  if (sigma > longest) {
+    std::ostringstream m;
+    m << "--smooth-mm " << o.smooth_mm << " is wider than the whole scan " << file << " (" << longest
+      << " mm along its longest axis)";
+    throw UsageError(m.str());
+  }
+  // A margin wider than the scan is the whole scan: capped there, so that the box and `far` below stay finite.
+  const double extent = std::hypot(g.size[0] * g.spacing[0], g.size[1] * g.spacing[1], g.size[2] * g.spacing[2]);
+  const double margin = std::min(extent, o.margin_mm > 0 ? o.margin_mm : 3.0 * sigma + 3.0 * max_spacing);
   std::array<int64_t, 3> size{};
   for (int a = 0; a < 3; ++a) {
     const auto m = static_cast<int64_t>(std::ceil(margin / g.spacing[a]));

@@ -2,12 +2,17 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
+#include <string>
 
 #include "interrupt.h"
 
 namespace ve {
 
-GaussianKernels gaussian_kernels(double sigma_vox) {
+GaussianKernels gaussian_kernels(double sigma_vox, int64_t max_radius) {
+  if (std::isnan(sigma_vox) || sigma_vox > kMaxSigmaVoxels)
+    throw std::invalid_argument("Gaussian sigma of " + std::to_string(sigma_vox) + " voxels: at most " +
+                                std::to_string(kMaxSigmaVoxels));
   GaussianKernels k;
   if (!(sigma_vox >= 0.1)) {
     // Too narrow to sample: identity and a central difference, so that sigma 0 is still a gradient.
@@ -17,21 +22,30 @@ GaussianKernels gaussian_kernels(double sigma_vox) {
     return k;
   }
   // 3 sigma keeps the truncated tail below 0.3 % of the weight.
-  k.radius = std::max(1, static_cast<int>(std::ceil(3.0 * sigma_vox)));
+  const int full = std::max(1, static_cast<int>(std::ceil(3.0 * sigma_vox)));
+  k.radius = static_cast<int>(std::clamp<int64_t>(max_radius, 1, full));
   const int n = 2 * k.radius + 1;
-  std::vector<double> g(n);
+  // g[i] for |i| < radius; the end taps hold the sums of the Gaussian (and of i g(i)) from radius to the full one.
+  std::vector<double> g(n, 0.0), ig(n, 0.0);
   double sum = 0, moment = 0;
-  for (int i = -k.radius; i <= k.radius; ++i) {
-    g[i + k.radius] = std::exp(-0.5 * i * i / (sigma_vox * sigma_vox));
-    sum += g[i + k.radius];
+  for (int i = 0; i <= full; ++i) {
+    const double w = std::exp(-0.5 * i * i / (sigma_vox * sigma_vox));
+    const int at = std::min(i, k.radius);
+    g[k.radius + at] += w;
+    ig[k.radius + at] += i * w;
+    if (i > 0) {
+      g[k.radius - at] += w;
+      ig[k.radius - at] -= i * w;
+    }
+    sum += i > 0 ? 2 * w : w;
+    moment += 2.0 * i * i * w;
   }
-  for (int i = -k.radius; i <= k.radius; ++i) moment += static_cast<double>(i) * i * g[i + k.radius];
   k.smooth.resize(n);
   k.derivative.resize(n);
   // The derivative is normalised on a ramp rather than analytically, so truncation does not bias the slope.
-  for (int i = -k.radius; i <= k.radius; ++i) {
-    k.smooth[i + k.radius] = static_cast<float>(g[i + k.radius] / sum);
-    k.derivative[i + k.radius] = static_cast<float>(i * g[i + k.radius] / moment);
+  for (int i = 0; i < n; ++i) {
+    k.smooth[i] = static_cast<float>(g[i] / sum);
+    k.derivative[i] = static_cast<float>(ig[i] / moment);
   }
   return k;
 }
@@ -59,6 +73,7 @@ void conv_rows(const float* in, float* out, int64_t nx, int64_t rows, const std:
 template <class T>
 void conv_lines(const T* in, float* out, int64_t count, int64_t stride, const std::vector<float>& w, int r) {
   for (int64_t l = 0; l < count; ++l) {
+    check_interrupted();
     float* dst = out + l * stride;
     std::fill(dst, dst + stride, 0.0f);
     for (int k = -r; k <= r; ++k) {
@@ -77,10 +92,11 @@ void gaussian_smooth(std::vector<float>& field, const std::array<int64_t, 3>& si
   if (!(sigma_mm > 0)) return;
   const int64_t nx = size[0], ny = size[1], nz = size[2], nxy = nx * ny;
   std::vector<float> pad, slice(static_cast<std::size_t>(nxy));
-  const GaussianKernels kx = gaussian_kernels(sigma_mm / spacing[0]);
-  const GaussianKernels ky = gaussian_kernels(sigma_mm / spacing[1]);
-  const GaussianKernels kz = gaussian_kernels(sigma_mm / spacing[2]);
+  const GaussianKernels kx = gaussian_kernels(sigma_mm / spacing[0], nx - 1);
+  const GaussianKernels ky = gaussian_kernels(sigma_mm / spacing[1], ny - 1);
+  const GaussianKernels kz = gaussian_kernels(sigma_mm / spacing[2], nz - 1);
   for (int64_t z = 0; z < nz; ++z) {
+    check_interrupted();
     float* s = field.data() + z * nxy;
     conv_rows(s, slice.data(), nx, ny, kx.smooth, kx.radius, pad);
     conv_lines(slice.data(), s, ny, nx, ky.smooth, ky.radius);
@@ -93,7 +109,7 @@ std::vector<float> gradient_magnitude(const Volume& volume, double sigma_mm) {
   const Grid& g = volume.grid();
   const int64_t nx = g.size[0], ny = g.size[1], nz = g.size[2], nxy = nx * ny;
   GaussianKernels k[3];
-  for (int a = 0; a < 3; ++a) k[a] = gaussian_kernels(sigma_mm / g.spacing[a]);
+  for (int a = 0; a < 3; ++a) k[a] = gaussian_kernels(sigma_mm / g.spacing[a], g.size[a] - 1);
   const float inv_s[3] = {static_cast<float>(1.0 / g.spacing[0]), static_cast<float>(1.0 / g.spacing[1]),
                           static_cast<float>(1.0 / g.spacing[2])};
 

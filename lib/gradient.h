@@ -11,12 +11,16 @@ namespace ve {
 // Sampled 1-D kernels for a Gaussian of `sigma_vox` voxels and its first derivative (correlation form:
 // out[i] = sum_k w[k] in[i + k], k = -radius..radius). A sigma below 0.1 voxel gives the identity and a central
 // difference, so sigma 0 still yields a gradient.
+// On an axis of n voxels whose borders replicate the edge, every tap at |k| >= n - 1 reads an edge voxel, so the
+// taps beyond max_radius = n - 1 are folded into the two end taps: the same result, and work bounded by the axis
+// however wide the Gaussian. Throws std::invalid_argument for a sigma that is NaN or above kMaxSigmaVoxels.
 struct GaussianKernels {
   int radius = 0;
   std::vector<float> smooth;      // sums to 1
   std::vector<float> derivative;  // sum k w[k] = 1: a unit ramp gives 1
 };
-GaussianKernels gaussian_kernels(double sigma_vox);
+inline constexpr double kMaxSigmaVoxels = 1e6;
+GaussianKernels gaussian_kernels(double sigma_vox, int64_t max_radius = INT32_MAX);
 
 // Separable Gaussian smoothing in place of a float field laid out like `grid` (x fastest); sigma in mm per axis
 // is converted to voxels with the grid's own spacing, so anisotropic data are smoothed isotropically in space.

@@ -2,8 +2,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numeric>
+#include <stdexcept>
 
 namespace ve {
 namespace {
@@ -85,6 +87,55 @@ TEST(Gradient, SmoothingPreservesALinearField) {
   std::vector<float> s = f;
   gaussian_smooth(s, {20, 18, 16}, {1.0, 1.5, 2.0}, 1.5);
   EXPECT_NEAR(s[(8 * 18 + 9) * 20 + 10], f[(8 * 18 + 9) * 20 + 10], 1e-3);
+}
+
+// Correlation along one line of n samples with replicated edges, by the definition.
+std::vector<double> correlate_line(const std::vector<double>& in, const std::vector<float>& w, int r) {
+  const int n = static_cast<int>(in.size());
+  std::vector<double> out(in.size(), 0.0);
+  for (int i = 0; i < n; ++i)
+    for (int k = -r; k <= r; ++k) {
+      const auto at = static_cast<std::size_t>(std::clamp(i + k, 0, n - 1));
+      out[static_cast<std::size_t>(i)] += w[static_cast<std::size_t>(k + r)] * in[at];
+    }
+  return out;
+}
+
+// Beyond the axis every tap reads an edge voxel, so the kernels cut to the axis (their tails folded into the end
+// taps) must give what the whole kernels give, for the Gaussian and its derivative alike.
+TEST(Gradient, KernelsCutToTheAxisGiveTheWholeKernelsResult) {
+  for (const int n : {1, 2, 5, 9}) {
+    std::vector<double> line(static_cast<std::size_t>(n));
+    for (int i = 0; i < n; ++i) line[static_cast<std::size_t>(i)] = std::sin(1.7 * i) * 100 + i * i;
+    for (const double sigma : {0.05, 0.8, 3.0, 40.0}) {
+      const GaussianKernels whole = gaussian_kernels(sigma), cut = gaussian_kernels(sigma, n - 1);
+      EXPECT_LE(cut.radius, std::max(1, n - 1));
+      const auto a = correlate_line(line, whole.smooth, whole.radius), b = correlate_line(line, cut.smooth, cut.radius);
+      const auto da = correlate_line(line, whole.derivative, whole.radius),
+                 db = correlate_line(line, cut.derivative, cut.radius);
+      for (int i = 0; i < n; ++i) {
+        EXPECT_NEAR(a[static_cast<std::size_t>(i)], b[static_cast<std::size_t>(i)], 1e-3) << n << " " << sigma;
+        EXPECT_NEAR(da[static_cast<std::size_t>(i)], db[static_cast<std::size_t>(i)], 1e-3) << n << " " << sigma;
+      }
+    }
+  }
+}
+
+// A huge sigma costs no more than the axis (it used to make a kernel of 3 sigma taps, or overflow its radius).
+TEST(Gradient, WideGaussiansAreBoundedAndAbsurdOnesRefused) {
+  std::vector<float> f(6 * 5 * 4);
+  for (std::size_t i = 0; i < f.size(); ++i) f[i] = static_cast<float>(i % 7);
+  // With edges replicated without end, a Gaussian far wider than a line weighs its two edge voxels half each and
+  // the rest next to nothing; over the three axes every output tends to the mean of the eight corners.
+  double corners = 0;
+  for (int k : {0, 3})
+    for (int j : {0, 4})
+      for (int i : {0, 5}) corners += f[static_cast<std::size_t>((k * 5 + j) * 6 + i)] / 8.0;
+  gaussian_smooth(f, {6, 5, 4}, {1.0, 1.0, 1.0}, 1e5);
+  for (float v : f) EXPECT_NEAR(v, corners, 1e-3);
+  EXPECT_EQ(gaussian_kernels(1e5, 5).radius, 5);
+  EXPECT_THROW(gaussian_kernels(2 * kMaxSigmaVoxels), std::invalid_argument);
+  EXPECT_THROW(gaussian_kernels(std::nan("")), std::invalid_argument);
 }
 
 }  // namespace

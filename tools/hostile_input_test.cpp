@@ -527,6 +527,24 @@ std::vector<Case> command_line_cases() {
        2, "ct.nrrd"},
       {"path over its keyframes", "vepath --keyframes keyframes.json --frames 10 --output keyframes.json", 2,
        "keyframes.json"},
+      // Segmentation and path parameters that are not numbers, or absurd (CLI::Range and plain comparisons let NaN
+      // through; a Gaussian of 1e6 mm used to run for minutes, one of 1e300 to overflow its radius)
+      {"grow threshold NaN",
+       "vesegment grow --input ct.nrrd --objects 1 --start nan --stop 0 --step 100 --output g.nrrd", 2, "--start"},
+      {"watershed sigma wider than the scan", "vesegment watershed --input ct.nrrd --sigma-mm 1e6 --output g.nrrd", 2,
+       "--sigma-mm"},
+      {"markers sigma NaN", "vesegment markers --input ct.nrrd --markers markers.json --sigma-mm nan --output m.nrrd",
+       2, "--sigma-mm"},
+      {"field smoothing wider than the scan",
+       "vesegment field --input ct.nrrd --labels labels.nrrd --label 1 --smooth-mm 1e300 --output g.nrrd", 2,
+       "--smooth-mm"},
+      {"field margin NaN",
+       "vesegment field --input ct.nrrd --labels labels.nrrd --label 1 --margin-mm nan --output g.nrrd", 2,
+       "--margin-mm"},
+      {"synth lesion value NaN", "vesegment synth --input ct.nrrd --sphere 2,2,2 --hu nan --output g.nrrd", 2, "--hu"},
+      {"sweep threshold NaN", "vesegment sweep --field ct.nrrd --centre 2,2,2 --from nan --to 100", 2, "--from"},
+      {"path look-ahead NaN", "vepath --keyframes keyframes.json --frames 10 --look-ahead-mm nan --output p.json", 2,
+       "--look-ahead-mm"},
       // vecompare keeps idiff's codes: 4 for a file that cannot be read
       {"vecompare unreadable image", "vecompare not-an-image.png not-an-image.png", 4, "not-an-image.png"},
   };

@@ -47,8 +47,10 @@ int main(int argc, char** argv) {
   auto* lm = app.add_option("--lumen", lumen, "Lumen mask or label volume: the path follows its centre line");
   auto* lc = app.add_option("--lumen-from-ct", lumen_ct,
                             "CT scan: the lumen is the air (below --air-below) 6-connected to --from");
-  app.add_option("--air-below", air_below, "Air threshold for --lumen-from-ct, e.g. -900 (HU)")->needs(lc);
-  app.add_option("--label", label, "With --lumen: the label of the lumen (default: every non-zero voxel)")->needs(lm);
+  app.add_option("--air-below", air_below, "Air threshold for --lumen-from-ct, e.g. -900 (HU)")->needs(lc)
+      ->check(ve::finite_number());
+  app.add_option("--label", label, "With --lumen: the label of the lumen (default: every non-zero voxel)")->needs(lm)
+      ->check(ve::finite_number());
   app.add_option("--volume", volume_path, "With --keyframes: the volume whose grid index coordinates refer to")
       ->excludes(lm)
       ->excludes(lc);
@@ -60,7 +62,8 @@ int main(int argc, char** argv) {
                      ->capture_default_str();
   auto* sm = app.add_option("--smooth-mm", smooth,
                             "Gaussian smoothing of the centre line, sigma in mm (default: two voxels)")
-                 ->check(CLI::Range(0.0, 1000.0));
+                 ->check(CLI::Range(0.0, 1000.0))
+      ->check(ve::finite_number());
   // At about 200 bytes a frame, 100000 frames (an hour at 30 frames a second) write 20 MB, within the 64 MB a JSON
   // reader accepts (json_util.h): every path vepath writes is one verender reads.
   app.add_option("--frames", frames, "Number of frames, equally spaced along the path")
@@ -68,8 +71,10 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(2, 100000));
   app.add_option("--look-ahead-mm", look_ahead, "Look at the point this far further along the path (0: the tangent)")
       ->check(CLI::Range(0.0, 10000.0))
-      ->capture_default_str();
-  app.add_option("--fov-deg", fov, "Vertical field of view")->check(CLI::Range(0.001, 178.999))->capture_default_str();
+      ->capture_default_str()
+      ->check(ve::finite_number());
+  app.add_option("--fov-deg", fov, "Vertical field of view")->check(CLI::Range(0.001, 178.999))->capture_default_str()
+      ->check(ve::finite_number());
   app.add_option("--up", up_text,
                  "Initial up vector X,Y,Z in world LPS, then carried along (default: anterior, 0,-1,0)");
   app.add_option("--output", output, "Camera path JSON (world coordinates)")->required();

@@ -101,6 +101,18 @@ void check_outputs(const std::vector<std::string>& outputs, const std::vector<st
         throw ve::UsageError(outputs[a] + ": given as two different outputs");
 }
 
+// A Gaussian wider than the whole scan smooths it to a constant: surely a slip (mm for voxels, a stray exponent).
+void check_sigma_fits(double sigma_mm, const ve::Grid& g, const std::string& file) {
+  double longest = 0;
+  for (int a = 0; a < 3; ++a) longest = std::max(longest, static_cast<double>(g.size[a]) * g.spacing[a]);
+  if (sigma_mm > longest) {
+    std::ostringstream m;
+    m << "--sigma-mm " << sigma_mm << " is wider than the whole scan " << file << " (" << longest
+      << " mm along its longest axis)";
+    throw ve::UsageError(m.str());
+  }
+}
+
 // Phases of a run as progress on a terminal (silent otherwise).
 struct Phases {
   ve::Progress progress;
@@ -208,6 +220,7 @@ void run_watershed(const WatershedArgs& a) {
   if (!(a.sigma_mm >= 0)) throw ve::UsageError("--sigma-mm must not be negative");
   Phases ph("vesegment watershed", 4);
   const ve::Volume ct = ve::read_volume(a.input);
+  check_sigma_fits(a.sigma_mm, ct.grid(), a.input);
   ph.next();
   const ve::QuantizedGradient g = ve::quantized_gradient(ct, a.sigma_mm);
   ph.next();
@@ -251,6 +264,7 @@ void run_markers(const MarkersArgs& a) {
   const std::vector<uint32_t> keep = a.keep.empty() ? std::vector<uint32_t>{} : parse_label_list(a.keep);
   Phases ph("vesegment markers", 4);
   const ve::Volume ct = ve::read_volume(a.input);
+  check_sigma_fits(a.sigma_mm, ct.grid(), a.input);
   ph.next();
   ve::PaintedMarkers painted;
   std::size_t marker_count = 0;
@@ -568,9 +582,13 @@ int main(int argc, char** argv) {
   auto* grow = app.add_subcommand("grow", "Objects above --start, n biggest kept (or those with seeds), grown as the "
                                           "threshold falls by --step to --stop until they meet (paper section 4)");
   grow->add_option("--input", ga.input, "CT volume")->required();
-  grow->add_option("--start", ga.start, "start threshold (value >= start is above)")->required();
-  grow->add_option("--stop", ga.stop, "last, lowest threshold")->required();
-  grow->add_option("--step", ga.step, "threshold decrement per level")->required();
+  // Every floating-point option refuses NaN and infinity, which CLI11 lets through.
+  auto number = [](CLI::App* sub, const char* name, double& value, const char* help) {
+    return sub->add_option(name, value, help)->check(ve::finite_number());
+  };
+  number(grow, "--start", ga.start, "start threshold (value >= start is above)")->required();
+  number(grow, "--stop", ga.stop, "last, lowest threshold")->required();
+  number(grow, "--step", ga.step, "threshold decrement per level")->required();
   grow->add_option("--objects", ga.objects, "keep the N biggest objects at the start threshold");
   grow->add_option("--min-voxels", ga.min_voxels, "drop objects smaller than this at the start threshold");
   grow->add_option("--seeds", ga.seeds, "JSON of seed points (markers format): keep the objects containing them");
@@ -582,8 +600,9 @@ int main(int argc, char** argv) {
   auto* ws = app.add_subcommand("watershed", "Watershed of the gradient magnitude from its regional minima, basins "
                                              "shallower than --level merged");
   ws->add_option("--input", wa.input, "CT volume")->required();
-  ws->add_option("--sigma-mm", wa.sigma_mm, "Gaussian derivative sigma in mm")->required();
-  ws->add_option("--level", wa.level, "merge basins shallower than this fraction of the gradient range (ITK Level)")->capture_default_str();
+  number(ws, "--sigma-mm", wa.sigma_mm, "Gaussian derivative sigma in mm")->required();
+  number(ws, "--level", wa.level, "merge basins shallower than this fraction of the gradient range (ITK Level)")
+      ->capture_default_str();
   ws->add_option("--connectivity", wa.connectivity, "6 or 26")->check(CLI::IsMember({6, 26}));
   ws->add_option("--output", wa.output, "label volume (basins 1..N by size)")->required();
   ws->add_option("--report", wa.report, "JSON report");
@@ -595,7 +614,7 @@ int main(int argc, char** argv) {
                  "markers JSON {\"coordinates\": \"index\"|\"world\", \"markers\": [{\"label\", \"point\", "
                  "\"radius_mm\"}]} or a marker label volume on the scan's grid")
       ->required();
-  mk->add_option("--sigma-mm", ma.sigma_mm, "Gaussian derivative sigma in mm")->capture_default_str();
+  number(mk, "--sigma-mm", ma.sigma_mm, "Gaussian derivative sigma in mm")->capture_default_str();
   mk->add_option("--keep", ma.keep, "keep only these labels, e.g. 1,3");
   mk->add_option("--connectivity", ma.connectivity, "6 or 26")->check(CLI::IsMember({6, 26}));
   mk->add_option("--output", ma.output, "label volume")->required();
@@ -616,11 +635,11 @@ int main(int argc, char** argv) {
   fd->add_option("--label", fa.label, "the object's label")->required();
   fd->add_option("--method", fa.method, "sdf (default: smoothed signed distance) or lift (the paper's offset)")->capture_default_str()
       ->check(CLI::IsMember({"lift", "sdf"}));
-  fd->add_option("--offset", fa.offset, "lift: added to the object's voxels")->capture_default_str();
-  fd->add_option("--slope", fa.sdf.slope, "sdf: value units per mm of distance")->capture_default_str();
-  fd->add_option("--iso", fa.sdf.iso, "sdf: the threshold that gives the object's true boundary")->capture_default_str();
-  fd->add_option("--smooth-mm", fa.sdf.smooth_mm, "sdf: Gaussian sigma on the distance field (0 = mean spacing)");
-  fd->add_option("--margin-mm", fa.sdf.margin_mm, "sdf: box margin around the object (0 = automatic)");
+  number(fd, "--offset", fa.offset, "lift: added to the object's voxels")->capture_default_str();
+  number(fd, "--slope", fa.sdf.slope, "sdf: value units per mm of distance")->capture_default_str();
+  number(fd, "--iso", fa.sdf.iso, "sdf: the threshold that gives the object's true boundary")->capture_default_str();
+  number(fd, "--smooth-mm", fa.sdf.smooth_mm, "sdf: Gaussian sigma on the distance field (0 = mean spacing)");
+  number(fd, "--margin-mm", fa.sdf.margin_mm, "sdf: box margin around the object (0 = automatic)");
   fd->add_option("--output", fa.output, "lift: full volume; sdf: float sub-volume on the scan's lattice")->required();
   fd->add_option("--report", fa.report, "JSON report (the threshold conventions)");
 
@@ -629,10 +648,10 @@ int main(int argc, char** argv) {
   sy->add_option("--input", sa.input, "CT volume")->required();
   sy->add_option("--sphere", sa.sphere, "lesion centre i,j,k (voxel indices; --world for LPS mm)");
   sy->add_flag("--world", sa.world, "--sphere is in world LPS mm");
-  sy->add_option("--radius-mm", sa.radius_mm, "lesion radius")->capture_default_str();
-  sy->add_option("--hu", sa.hu, "lesion value")->capture_default_str();
-  sy->add_option("--sphere-noise-hu", sa.sphere_noise, "Gaussian noise SD inside the lesion")->capture_default_str();
-  sy->add_option("--noise-hu", sa.noise, "Gaussian noise SD added everywhere")->capture_default_str();
+  number(sy, "--radius-mm", sa.radius_mm, "lesion radius")->capture_default_str();
+  number(sy, "--hu", sa.hu, "lesion value")->capture_default_str();
+  number(sy, "--sphere-noise-hu", sa.sphere_noise, "Gaussian noise SD inside the lesion")->capture_default_str();
+  number(sy, "--noise-hu", sa.noise, "Gaussian noise SD added everywhere")->capture_default_str();
   sy->add_option("--seed", sa.seed, "random seed")->capture_default_str();
   sy->add_option("--output", sa.output, "modified scan")->required();
   sy->add_option("--truth", sa.truth, "uint8 mask of the lesion (voxels at least half covered)");
@@ -645,10 +664,10 @@ int main(int argc, char** argv) {
   sw->add_option("--centre", wa2.centre, "centre i,j,k in the field's own voxel indices (--world: LPS mm)")
       ->required();
   sw->add_flag("--world", wa2.world, "--centre is in world LPS mm");
-  sw->add_option("--from", wa2.from, "first threshold")->required();
-  sw->add_option("--to", wa2.to, "last threshold")->required();
+  number(sw, "--from", wa2.from, "first threshold")->required();
+  number(sw, "--to", wa2.to, "last threshold")->required();
   sw->add_option("--steps", wa2.steps, "number of thresholds")->capture_default_str();
-  sw->add_option("--max-radius-mm", wa2.max_radius_mm, "rays stop here")->capture_default_str();
+  number(sw, "--max-radius-mm", wa2.max_radius_mm, "rays stop here")->capture_default_str();
   sw->add_option("--directions", wa2.directions, "number of rays")->capture_default_str();
   sw->add_option("--output", wa2.output, "table file (default: stdout)");
 
