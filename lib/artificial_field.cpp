@@ -189,8 +189,7 @@ SdfField sdf_field(const Volume& labels, uint32_t label, const SdfOptions& o, co
   const double mean_spacing = (g.spacing[0] + g.spacing[1] + g.spacing[2]) / 3.0;
   const double max_spacing = std::max({g.spacing[0], g.spacing[1], g.spacing[2]});
   const double sigma = o.smooth_mm > 0 ? o.smooth_mm : mean_spacing;
-  double longest = 0;
-  for (int a = 0; a < 3; ++a) longest = std::max(longest, static_cast<double>(g.size[a]) * g.spacing[a]);
+  const double longest = g.longest_extent_mm();
   if (sigma > longest) {
     std::ostringstream m;
     m << "--smooth-mm " << o.smooth_mm << " is wider than the whole scan " << file << " (" << longest

@@ -1,5 +1,6 @@
 // A scalar volume on a regular grid with its position in the patient (LPS millimetres, as ITK and DICOM).
 #pragma once
+#include <algorithm>
 #include <array>
 #include <cstddef>
 #include <cstdint>
@@ -33,6 +34,11 @@ struct Grid {
   int64_t voxel_count() const { return size[0] * size[1] * size[2]; }
   int64_t linear_index(int64_t i, int64_t j, int64_t k) const { return (k * size[1] + j) * size[0] + i; }
   bool contains_index(const Vec3& ijk) const;  // inside [0, size-1] on every axis
+  // The scan's length in mm along its longest axis (voxels times spacing): the widest sensible Gaussian.
+  double longest_extent_mm() const {
+    return std::max({static_cast<double>(size[0]) * spacing[0], static_cast<double>(size[1]) * spacing[1],
+                     static_cast<double>(size[2]) * spacing[2]});
+  }
 
   Mat3 index_to_world_linear() const;  // direction * diag(spacing)
   Mat3 world_to_index_linear() const;  // its inverse

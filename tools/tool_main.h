@@ -12,8 +12,8 @@
 
 namespace ve {
 
-// CLI::Range lets NaN through (every comparison with it is false), so numeric options that reach the renderer chain
-// this check as well.
+// CLI::Range lets NaN through (every comparison with it is false), so the tools' floating-point options chain this
+// check as well.
 inline CLI::Validator finite_number() {
   return CLI::Validator(
       [](std::string& text) -> std::string {

@@ -103,11 +103,9 @@ void check_outputs(const std::vector<std::string>& outputs, const std::vector<st
 
 // A Gaussian wider than the whole scan smooths it to a constant: surely a slip (mm for voxels, a stray exponent).
 void check_sigma_fits(double sigma_mm, const ve::Grid& g, const std::string& file) {
-  double longest = 0;
-  for (int a = 0; a < 3; ++a) longest = std::max(longest, static_cast<double>(g.size[a]) * g.spacing[a]);
-  if (sigma_mm > longest) {
+  if (sigma_mm > g.longest_extent_mm()) {
     std::ostringstream m;
-    m << "--sigma-mm " << sigma_mm << " is wider than the whole scan " << file << " (" << longest
+    m << "--sigma-mm " << sigma_mm << " is wider than the whole scan " << file << " (" << g.longest_extent_mm()
       << " mm along its longest axis)";
     throw ve::UsageError(m.str());
   }
