@@ -18,10 +18,12 @@ all: build
 deps:
 	@scripts/install-deps.sh $(DEB_PACKAGES)
 
-$(BUILD)/CMakeCache.txt:
+# Keyed on the generated Makefile, not on CMakeCache.txt: a configure that failed (`make build` before the
+# dependencies were installed) leaves a cache behind but no Makefile, and must run again.
+$(BUILD)/Makefile:
 	cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=$(BUILD_TYPE) $(CMAKE_ARGS)
 
-build: $(BUILD)/CMakeCache.txt
+build: $(BUILD)/Makefile
 	cmake --build $(BUILD) -j $(JOBS)
 
 test: deps
