@@ -9,6 +9,8 @@
 #include <limits>
 #include <mutex>
 #include <thread>
+#include <type_traits>
+#include <utility>
 
 #include <time.h>
 
@@ -71,16 +73,16 @@ struct alignas(64) Scratch {
   // EST bookkeeping over one macro-cell's rows (grid rows of grid_bounds(), tile columns in open_words words a row,
   // laid out like open_bits): the pixels whose local ray hit the macro-cell, and those EST skipped.
   std::vector<uint64_t> est_hit, est_skipped;
+  // The open bits of those rows before EST's scan, plane 0 first and then one plane per surface of the scan: a bit
+  // an EST cast cleared marks a hit, so no cast needs to record its own.
+  std::vector<uint64_t> est_open_before;
   std::vector<uint64_t> column_hit, column_stopped;  // per tile column, for the column orders
-  // EST's pixels in scan order, for packets: one pixel from each of up to eight lines (row orders, est_line_begin
-  // marking where each line starts), or a row's pixels, each on a column line of its own (column orders); then
-  // each recovery round's pixels.
+  // Each hole-recovery round's pixels.
   struct PixelRef {
     int x, y;
     int8_t axis, side;
   };
   std::vector<PixelRef> est_pixels;
-  std::vector<int> est_line_begin;
   std::vector<int> row_of;  // grid row -> index into rows, -1 where the projection has no pixel
   std::vector<RowSpans> cell_rows;  // the footprint's raster of a cell across the eye plane
   struct Rect {
@@ -623,7 +625,7 @@ struct Engine {
       ++out.rays[static_cast<std::size_t>(px)];
       return true;
     };
-    // After the local ray: the tile's open bits follow what the pixel got.
+    // After the local ray: the tile's open bits follow what the pixel got. True when it got something (a hit).
     auto end_ray = [&](int x, int y, uint16_t done_before) {
       const PixelState& p = R.pixels[static_cast<std::size_t>(y * F.width + x)];
       if (p.terminated) {
@@ -634,6 +636,7 @@ struct Engine {
           close_pixel(sc, x, y, 1 + std::countr_zero(d));
         sc.open_dirty = true;
       }
+      return p.done != done_before;
     };
     auto cast = [&](int x, int y, int face_axis, int face_side) -> Visit {
       int32_t start[3];
@@ -655,7 +658,9 @@ struct Engine {
     PacketBatch batch;
     PacketSurface<T, L> surfaces[Scene::kMaxSurfaces];
     if (packets) packet_surfaces(act, nact, surfaces);
-    auto flush = [&] {
+    // RecordHits (std::true_type for EST) also notes in batch.hits the lanes whose pixel got something; without EST
+    // that would only cost.
+    auto flush = [&]<class RecordHits = std::false_type>(RecordHits = {}) {
       // The packet finds its lanes' start cells itself, and says which rays entered the box. Even a packet of one
       // lane costs fewer instructions than the scalar local ray (its root refinement).
       const uint32_t started = trace_packet(batch, box, m, act, surfaces, nact, combined);
@@ -664,7 +669,13 @@ struct Engine {
         ++sc.local_rays;
         ++out.rays[static_cast<std::size_t>(batch.px[std::countr_zero(b)])];
       }
-      for (int l = 0; l < batch.count; ++l) end_ray(batch.x[l], batch.y[l], batch.done_before[l]);
+      if constexpr (RecordHits::value) {
+        batch.hits = 0;
+        for (int l = 0; l < batch.count; ++l)
+          if (end_ray(batch.x[l], batch.y[l], batch.done_before[l])) batch.hits |= 1u << l;
+      } else {
+        for (int l = 0; l < batch.count; ++l) end_ray(batch.x[l], batch.y[l], batch.done_before[l]);
+      }
       batch.count = 0;
       return started;
     };
@@ -702,28 +713,35 @@ struct Engine {
     if (R.options.est && rr == RasterResult::Spans &&
         est_setup(m, box, act, nact, [&] { return nact == 1 ? ents[0]->one_piece : one_piece(combined, n); }, sub != 0,
                   sc, order)) {
-      using PixelRef = Scratch::PixelRef;
       if (packets) {
-        scan_est(order, sub != 0, mask, sc, [&](int count, const PixelRef* px, Visit* visits) {
-          int slot[kPacketLanes];
-          for (int i = 0; i < count; ++i) {
-            visits[i] = Visit::NotNeeded;
-            const int before = batch.count;
-            enqueue(px[i].x, px[i].y, px[i].axis, px[i].side, false);
-            if (batch.count > before) slot[before] = i;
-          }
-          if (!batch.count) return;
-          const int lanes = batch.count;
-          const uint32_t started = flush();
-          for (int l = 0; l < lanes; ++l)
-            if ((started >> l) & 1)
-              visits[slot[l]] = R.pixels[static_cast<std::size_t>(batch.px[l])].done != batch.done_before[l] ? Visit::Hit
-                                                                                                             : Visit::Blank;
-        });
+        // The lanes of the packet being filled; a cast says which lanes' rays entered the box and which of those
+        // composited something (a hit).
+        auto lanes = est_lanes([&](int x, int y, int axis, int side) { enqueue(x, y, axis, side, false); },
+                               [&](uint32_t& hits) {
+                                 const uint32_t started = flush(std::true_type{});
+                                 hits = batch.hits;
+                                 return started;
+                               },
+                               batch.x, batch.y, batch.count);
+        scan_est(order, sub != 0, mask, kPacketLanes, sc, lanes);
       } else {
-        scan_est(order, sub != 0, mask, sc, [&](int count, const PixelRef* px, Visit* visits) {
-          for (int i = 0; i < count; ++i) visits[i] = cast(px[i].x, px[i].y, px[i].axis, px[i].side);
-        });
+        int x1[1], y1[1], count = 0;
+        int8_t axis = 0, side = 0;
+        auto lanes = est_lanes([&](int x, int y, int a, int sd) {
+                                 x1[0] = x;
+                                 y1[0] = y;
+                                 axis = static_cast<int8_t>(a);
+                                 side = static_cast<int8_t>(sd);
+                                 count = 1;
+                               },
+                               [&](uint32_t& hits) {
+                                 count = 0;
+                                 const Visit v = cast(x1[0], y1[0], axis, side);
+                                 hits = v == Visit::Hit ? 1u : 0u;
+                                 return v == Visit::NotNeeded ? 0u : 1u;
+                               },
+                               x1, y1, count);
+        scan_est(order, sub != 0, mask, 1, sc, lanes);
       }
     } else if (packets) {
       scan_open_spans(sub != 0, mask, sc, enqueue);
@@ -739,6 +757,7 @@ struct Engine {
     int x[kPacketLanes], y[kPacketLanes], px[kPacketLanes];
     uint16_t done_before[kPacketLanes];
     int count = 0;
+    uint32_t hits = 0;  // after a flush: the lanes whose pixel got something
   };
   // The packets' view of the macro-cell's surfaces.
   void packet_surfaces(const ActiveSurface* act, int nact, PacketSurface<T, L>* surfaces) const {
@@ -982,39 +1001,45 @@ struct Engine {
     bool overflow = false;
     const int32_t ox = m[0] * n, oy = m[1] * n, oz = m[2] * n;
     const double* w = F.w2i;
+    // Each surface's cells in the order of their bits (x fastest), all inside the box trimmed to them.
+    auto for_each_cell = [&](const ActiveSurface& a, auto&& f) {
+      for (int wi = 0; wi < R.words_per_cell; ++wi)
+        for (uint64_t b = a.bits[wi]; b; b &= b - 1) {
+          const int bit = 64 * wi + std::countr_zero(b);
+          if (!f(bit, ox + bit % n, oy + (bit / n) % n, oz + bit / (n * n))) return false;
+        }
+      return true;
+    };
     for (int i = 0; i < nact; ++i) {
-      for (int32_t z = box.lo[2]; z < box.hi[2]; ++z)
-        for (int32_t y = box.lo[1]; y < box.hi[1]; ++y)
-          for (int32_t x = box.lo[0]; x < box.hi[0]; ++x) {
-            const int bit = (x - ox) + n * ((y - oy) + n * (z - oz));
-            if (!((act[i].bits[bit >> 6] >> (bit & 63)) & 1)) continue;
-            const float* g = act[i].gradients + 3 * bit;
-            double nw[3];
-            for (int b = 0; b < 3; ++b) nw[b] = w[b] * g[0] + w[3 + b] * g[1] + w[6 + b] * g[2];
-            const double len = std::sqrt(nw[0] * nw[0] + nw[1] * nw[1] + nw[2] * nw[2]);
-            if (!(len > 0)) return false;
-            for (int b = 0; b < 3; ++b) nw[b] /= len;
-            // Orient each normal away from the eye so that sheets seen from either side compare alike.
-            const double cc[3] = {x + 0.5, y + 0.5, z + 0.5};
-            double wc[3];
-            F.proj.to_camera(cc, wc);
-            double v[3];
-            for (int b = 0; b < 3; ++b) v[b] = wc[0] * F.cam.r[static_cast<std::size_t>(b)] + wc[1] * F.cam.u[static_cast<std::size_t>(b)] + wc[2] * F.cam.f[static_cast<std::size_t>(b)];
-            const double vl = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-            double ndv = (nw[0] * v[0] + nw[1] * v[1] + nw[2] * v[2]) / vl;
-            if (ndv < 0) {
-              for (double& q : nw) q = -q;
-              ndv = -ndv;
-            }
-            for (int b = 0; b < 3; ++b) sum[b] += nw[b];
-            ++count;
-            if (ncells < 64) {
-              cells_n[ncells++] = {{x, y, z}, {nw[0], nw[1], nw[2]}};
-            } else {
-              overflow = true;
-            }
-            if (ndv < prm.grazing_cos && !add_critical(x, y, z, sc, prm)) return false;
-          }
+      const bool ok = for_each_cell(act[i], [&](int bit, int32_t x, int32_t y, int32_t z) {
+        const float* g = act[i].gradients + 3 * bit;
+        double nw[3];
+        for (int b = 0; b < 3; ++b) nw[b] = w[b] * g[0] + w[3 + b] * g[1] + w[6 + b] * g[2];
+        const double len = std::sqrt(nw[0] * nw[0] + nw[1] * nw[1] + nw[2] * nw[2]);
+        if (!(len > 0)) return false;  // no normal to judge by: no EST here
+        for (int b = 0; b < 3; ++b) nw[b] /= len;
+        // Orient each normal away from the eye so that sheets seen from either side compare alike.
+        const double cc[3] = {x + 0.5, y + 0.5, z + 0.5};
+        double wc[3];
+        F.proj.to_camera(cc, wc);
+        double v[3];
+        for (int b = 0; b < 3; ++b) v[b] = wc[0] * F.cam.r[static_cast<std::size_t>(b)] + wc[1] * F.cam.u[static_cast<std::size_t>(b)] + wc[2] * F.cam.f[static_cast<std::size_t>(b)];
+        const double vl = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+        double ndv = (nw[0] * v[0] + nw[1] * v[1] + nw[2] * v[2]) / vl;
+        if (ndv < 0) {
+          for (double& q : nw) q = -q;
+          ndv = -ndv;
+        }
+        for (int b = 0; b < 3; ++b) sum[b] += nw[b];
+        ++count;
+        if (ncells < 64) {
+          cells_n[ncells++] = {{x, y, z}, {nw[0], nw[1], nw[2]}};
+        } else {
+          overflow = true;
+        }
+        return !(ndv < prm.grazing_cos) || add_critical(x, y, z, sc, prm);
+      });
+      if (!ok) return false;
     }
     if (count == 0) return false;
     const double sl = std::sqrt(sum[0] * sum[0] + sum[1] * sum[1] + sum[2] * sum[2]);
@@ -1023,18 +1048,15 @@ struct Engine {
     if (overflow) {
       // Large macro-cells: check the deviation in a second pass over all surface cells.
       for (int i = 0; i < nact; ++i) {
-        for (int32_t z = box.lo[2]; z < box.hi[2]; ++z)
-          for (int32_t y = box.lo[1]; y < box.hi[1]; ++y)
-            for (int32_t x = box.lo[0]; x < box.hi[0]; ++x) {
-              const int bit = (x - ox) + n * ((y - oy) + n * (z - oz));
-              if (!((act[i].bits[bit >> 6] >> (bit & 63)) & 1)) continue;
-              const float* g = act[i].gradients + 3 * bit;
-              double nw[3];
-              for (int b = 0; b < 3; ++b) nw[b] = w[b] * g[0] + w[3 + b] * g[1] + w[6 + b] * g[2];
-              const double len = std::sqrt(nw[0] * nw[0] + nw[1] * nw[1] + nw[2] * nw[2]);
-              const double d = std::abs(nw[0] * mean[0] + nw[1] * mean[1] + nw[2] * mean[2]) / len;
-              if (d < prm.deviation_cos && !add_critical(x, y, z, sc, prm)) return false;
-            }
+        const bool ok = for_each_cell(act[i], [&](int bit, int32_t x, int32_t y, int32_t z) {
+          const float* g = act[i].gradients + 3 * bit;
+          double nw[3];
+          for (int b = 0; b < 3; ++b) nw[b] = w[b] * g[0] + w[3 + b] * g[1] + w[6 + b] * g[2];
+          const double len = std::sqrt(nw[0] * nw[0] + nw[1] * nw[1] + nw[2] * nw[2]);
+          const double d = std::abs(nw[0] * mean[0] + nw[1] * mean[1] + nw[2] * mean[2]) / len;
+          return !(d < prm.deviation_cos) || add_critical(x, y, z, sc, prm);
+        });
+        if (!ok) return false;
       }
     } else {
       for (int i = 0; i < ncells; ++i) {
@@ -1132,23 +1154,61 @@ struct Engine {
       });
   }
 
+  // The lanes EST fills and casts: add(x, y, axis, side) puts a pixel in the next lane (or nowhere, if the pixel
+  // needs no ray after all), count lanes are filled, and cast(hits) casts them and returns the lanes whose rays
+  // entered the box, with `hits` set to those that composited something; x and y give each lane's pixel.
+  template <class Add, class Cast>
+  struct EstLanes {
+    Add add;
+    Cast cast;
+    const int* x;
+    const int* y;
+    const int& count;
+  };
+  // Spelled out: clang before 17 deduces no template arguments for an aggregate (the fuzzers are built with clang).
+  template <class Add, class Cast>
+  static EstLanes<Add, Cast> est_lanes(Add add, Cast cast, const int* x, const int* y, const int& count) {
+    return {std::move(add), std::move(cast), x, y, count};
+  }
+
   // EST's scan (section 5.2): the projection's open pixels line by line in `order`; a line stops at a blank pixel
   // outside the critical region once it has had a hit, and hole recovery then revisits skipped pixels next to hits.
   // Pixels no surface needs any more are neither cast nor counted: they cannot hit, so they neither start a line's
-  // hits nor stop it. Since a cast changes only its own pixel, lines may be interleaved: the column orders run row
-  // by row with one hit and one stop bit per column, so every order reads the raster's spans and the open bits
-  // word by word, as scan_open_spans() does, instead of a per-macro-cell grid.
-  // cast_batch(count, pixels, visits) casts up to eight pixels whose order does not matter (one packet).
-  template <class CastBatch>
-  void scan_est(ScanOrder order, bool footprint, uint32_t surfaces, Scratch& sc, CastBatch&& cast_batch) {
+  // hits nor stop it. The open pixels stream row after row, as without EST, through lanes of `batch_lanes` (a
+  // packet, or one ray at a time): every order reads the raster's spans and the open bits word by word, as
+  // scan_open_spans() does, and a row's pixels share packets with the next row's. A line learns its pixels'
+  // outcomes only when their packet is cast, so it stops up to batch_lanes - 1 pixels late, and those pixels are
+  // cast rather than skipped; in exchange the packets stay as full as without EST, and each pixel EST skips takes a
+  // lane off the frame's packets. With one lane this is the line-by-line scan of the paper exactly.
+  template <class Lanes>
+  void scan_est(ScanOrder order, bool footprint, uint32_t surfaces, int batch_lanes, Scratch& sc, Lanes& lanes) {
     const PixelRect& tile = sc.ray_rect;
     const int words = sc.open_words;
     const std::size_t grid_words = static_cast<std::size_t>(sc.gh) * static_cast<std::size_t>(words);
     const bool record = R.options.hole_fill, after_hit = R.options.est_after_hit;
+    // The planes of open_bits a hit here can clear: plane 0 (a finished pixel) and those of `surfaces`.
+    int planes[1 + Scene::kMaxSurfaces], nplanes = 0;
+    planes[nplanes++] = 0;
+    for (uint32_t m = surfaces; m; m &= m - 1) planes[nplanes++] = 1 + std::countr_zero(m);
+    const std::size_t first_word = static_cast<std::size_t>((sc.gy0 - tile.y0) * words);
     if (record) {
       sc.est_hit.assign(grid_words, 0);
       sc.est_skipped.assign(grid_words, 0);
+      sc.est_open_before.resize(grid_words * static_cast<std::size_t>(nplanes));
+      for (int p = 0; p < nplanes; ++p)
+        std::copy_n(sc.open_bits.begin() + static_cast<std::ptrdiff_t>(sc.open_plane * static_cast<std::size_t>(planes[p]) + first_word),
+                    grid_words, sc.est_open_before.begin() + static_cast<std::ptrdiff_t>(grid_words * static_cast<std::size_t>(p)));
     }
+    // est_hit from the open bits: the pixels of the projection whose bit an EST cast has cleared in any plane.
+    auto update_hits = [&] {
+      for (std::size_t at = 0; at < grid_words; ++at) {
+        uint64_t hit = 0;
+        for (int p = 0; p < nplanes; ++p)
+          hit |= sc.est_open_before[grid_words * static_cast<std::size_t>(p) + at] &
+                 ~sc.open_bits[sc.open_plane * static_cast<std::size_t>(planes[p]) + first_word + at];
+        sc.est_hit[at] = hit;
+      }
+    };
     const bool rows = order == ScanOrder::LeftToRight || order == ScanOrder::RightToLeft;
     const bool forward = order == ScanOrder::LeftToRight || order == ScanOrder::TopToBottom;
     // A line may stop at pixel (x, y) only when no critical cell's projection lies on the rest of the line: the part
@@ -1166,112 +1226,101 @@ struct Engine {
     // A line stops at a blank pixel with no critical cell ahead once it has had a hit: blanks before the first hit
     // are where the line enters the projection beside the sheet, not past it.
     bool any_hit = false, any_skipped = false;
-    // The row's words in est_hit and est_skipped (unused without recovery).
-    auto grid_row = [&](int y) { return record ? static_cast<std::size_t>((y - sc.gy0) * words) : 0; };
     auto skip = [&](std::size_t at, uint64_t bits) {
       if (!record || !bits) return;
       sc.est_skipped[at] |= bits;
       any_skipped = true;
     };
-    // Pixel (x, y) in est_hit or est_skipped.
-    auto mark = [&](std::vector<uint64_t>& grid, int x, int y) {
-      const int lx = x - tile.x0;
-      grid[grid_row(y) + static_cast<std::size_t>(lx >> 6)] |= uint64_t{1} << (lx & 63);
-    };
-    using PixelRef = Scratch::PixelRef;
-    std::vector<PixelRef>& pixels = sc.est_pixels;
-    PixelRef batch[kPacketLanes];
-    Visit visits[kPacketLanes];
-    // Casts `list` eight pixels at a time, then calls done(pixel, visit) for each.
-    auto cast_in_packets = [&](const std::vector<PixelRef>& list, auto&& done) {
-      for (std::size_t k0 = 0; k0 < list.size(); k0 += kPacketLanes) {
-        const int count = static_cast<int>(std::min<std::size_t>(kPacketLanes, list.size() - k0));
-        cast_batch(count, &list[k0], visits);
-        for (int i = 0; i < count; ++i) done(list[k0 + static_cast<std::size_t>(i)], visits[i]);
-      }
+    // Casts the filled lanes; returns the lanes that hit, and the blank ones through `blank`.
+    auto cast_lanes = [&](uint32_t& blank) {
+      uint32_t hits = 0;
+      const uint32_t started = lanes.cast(hits);
+      blank = started & ~hits;
+      if (hits) any_hit = true;
+      return hits;
     };
     if (rows) {
-      // Each line's open pixels in scan order; then the lines go eight at a time, one pixel of each per batch, and
-      // every line decides on its next pixel only once its last one's outcome is known, as a line cast alone would.
-      pixels.clear();
-      sc.est_line_begin.clear();
+      // Only the row the stream is in when a packet fills has pixels left, so only it decides whether to stop: when
+      // a blank pixel it may stop at follows its last hit. Its lanes are the packet's last ones, from `first`.
+      bool row_hit = false, row_stopped = false;
+      int first = 0;
+      auto cast_row = [&] {
+        uint32_t blank;
+        const uint32_t hits = cast_lanes(blank);
+        const uint32_t mine = ~((1u << first) - 1);
+        first = 0;
+        uint32_t after = mine;
+        if (const uint32_t h = hits & mine) {
+          row_hit = true;
+          after = ~((2u << (31 - std::countl_zero(h))) - 1);
+        }
+        const uint32_t candidates = blank & mine & after;
+        if (!candidates || (after_hit && !row_hit)) return;
+        // The last candidate: a critical cell ahead of it is ahead of the earlier ones too.
+        const int l = 31 - std::countl_zero(candidates);
+        row_stopped = !critical_ahead(lanes.x[l], lanes.y[l]);
+      };
       for (const RowSpans& row : sc.rows) {
-        sc.est_line_begin.push_back(static_cast<int>(pixels.size()));
+        const std::size_t at = static_cast<std::size_t>((row.y - sc.gy0) * words);
+        row_hit = row_stopped = false;
+        first = lanes.count;
         open_words_of_row(sc, row, footprint, surfaces, !forward, [&](const Span& span, int w, uint64_t bits) {
-          for (; bits;) {
+          if (row_stopped) return skip(at + static_cast<std::size_t>(w), bits);
+          while (bits) {
             const int b = forward ? std::countr_zero(bits) : 63 - std::countl_zero(bits);
             bits &= ~(uint64_t{1} << b);
-            pixels.push_back({tile.x0 + 64 * w + b, row.y, span.axis, span.side});
+            lanes.add(tile.x0 + 64 * w + b, row.y, span.axis, span.side);
+            if (lanes.count == batch_lanes) {
+              cast_row();
+              if (row_stopped) return skip(at + static_cast<std::size_t>(w), bits);
+            }
           }
         });
       }
-      sc.est_line_begin.push_back(static_cast<int>(pixels.size()));
-      struct Line {
-        int next, end;
-        bool hit;
-      } lines[kPacketLanes];
-      int nlines = 0;
-      const int total = static_cast<int>(sc.est_line_begin.size()) - 1;
-      for (int started_lines = 0;;) {
-        for (; nlines < kPacketLanes && started_lines < total; ++started_lines) {
-          const int b0 = sc.est_line_begin[static_cast<std::size_t>(started_lines)],
-                    b1 = sc.est_line_begin[static_cast<std::size_t>(started_lines) + 1];
-          if (b0 < b1) lines[nlines++] = {b0, b1, false};
-        }
-        if (nlines == 0) break;
-        for (int i = 0; i < nlines; ++i) batch[i] = pixels[static_cast<std::size_t>(lines[i].next)];
-        cast_batch(nlines, batch, visits);
-        int kept = 0;
-        for (int i = 0; i < nlines; ++i) {
-          Line line = lines[i];
-          ++line.next;
-          const PixelRef& px = batch[i];
-          bool stop = false;
-          if (visits[i] == Visit::Hit) {
-            if (record) mark(sc.est_hit, px.x, px.y);
-            line.hit = any_hit = true;
-          } else if (visits[i] == Visit::Blank && (line.hit || !after_hit) && !critical_ahead(px.x, px.y)) {
-            stop = true;
-          }
-          if (stop) {
-            if (record)
-              for (int k = line.next; k < line.end; ++k) {
-                mark(sc.est_skipped, pixels[static_cast<std::size_t>(k)].x, pixels[static_cast<std::size_t>(k)].y);
-                any_skipped = true;
-              }
-          } else if (line.next < line.end) {
-            lines[kept++] = line;
-          }
-        }
-        nlines = kept;
-      }
+      if (lanes.count) cast_row();
     } else {
-      // Each column is a line and a row's pixels lie on different lines: a row's open pixels go in batches of eight.
+      // Each column is a line, with a hit and a stop bit per column. A pixel is cast unless its column had stopped
+      // when the pixel joined its packet, so a packet may hold a column's pixels of two rows, and a stop there is
+      // again noticed late, never early.
       sc.column_hit.assign(static_cast<std::size_t>(words), 0);
       sc.column_stopped.assign(static_cast<std::size_t>(words), 0);
-      for (std::size_t ri = 0; ri < sc.rows.size(); ++ri) {
-        const RowSpans& row = sc.rows[forward ? ri : sc.rows.size() - 1 - ri];
-        const std::size_t at = grid_row(row.y);
-        pixels.clear();
-        open_words_of_row(sc, row, footprint, surfaces, false, [&](const Span& span, int w, uint64_t bits) {
-          const uint64_t stopped = sc.column_stopped[static_cast<std::size_t>(w)];
-          skip(at + static_cast<std::size_t>(w), bits & stopped);
-          for (bits &= ~stopped; bits; bits &= bits - 1)
-            pixels.push_back({tile.x0 + 64 * w + std::countr_zero(bits), row.y, span.axis, span.side});
-        });
-        cast_in_packets(pixels, [&](const PixelRef& px, Visit v) {
-          const int lx = px.x - tile.x0;
+      auto cast_columns = [&] {
+        const int count = lanes.count;
+        uint32_t blank;
+        const uint32_t hits = cast_lanes(blank);
+        for (int l = 0; l < count; ++l) {
+          if (!(((hits | blank) >> l) & 1)) continue;
+          const int lx = lanes.x[l] - tile.x0;
           const uint64_t bit = uint64_t{1} << (lx & 63);
           uint64_t& column_hit = sc.column_hit[static_cast<std::size_t>(lx >> 6)];
-          if (v == Visit::Hit) {
-            if (record) sc.est_hit[at + static_cast<std::size_t>(lx >> 6)] |= bit;
+          uint64_t& column_stopped = sc.column_stopped[static_cast<std::size_t>(lx >> 6)];
+          if ((hits >> l) & 1) {
             column_hit |= bit;
-            any_hit = true;
-          } else if (v == Visit::Blank && ((column_hit & bit) || !after_hit) && !critical_ahead(px.x, px.y)) {
-            sc.column_stopped[static_cast<std::size_t>(lx >> 6)] |= bit;
+            column_stopped &= ~bit;  // a hit after a stop noticed late: the line goes on, as a line cast alone would
+          } else if (((column_hit & bit) || !after_hit) && !(column_stopped & bit) &&
+                     !critical_ahead(lanes.x[l], lanes.y[l])) {
+            column_stopped |= bit;
+          }
+        }
+      };
+      for (std::size_t ri = 0; ri < sc.rows.size(); ++ri) {
+        const RowSpans& row = sc.rows[forward ? ri : sc.rows.size() - 1 - ri];
+        const std::size_t at = static_cast<std::size_t>((row.y - sc.gy0) * words);
+        open_words_of_row(sc, row, footprint, surfaces, false, [&](const Span& span, int w, uint64_t bits) {
+          const uint64_t& stopped = sc.column_stopped[static_cast<std::size_t>(w)];
+          skip(at + static_cast<std::size_t>(w), bits & stopped);
+          for (bits &= ~stopped; bits; bits &= bits - 1) {
+            lanes.add(tile.x0 + 64 * w + std::countr_zero(bits), row.y, span.axis, span.side);
+            if (lanes.count == batch_lanes) {
+              cast_columns();
+              const uint64_t later = bits & (bits - 1);  // the word's pixels not yet in a packet
+              skip(at + static_cast<std::size_t>(w), later & stopped);
+              bits &= ~(later & stopped);
+            }
           }
         });
       }
+      if (lanes.count) cast_columns();
     }
     if (!record || !any_skipped) return;
     // Hole recovery: a pixel EST skipped next to one that hit this macro-cell may hide a hit of its own. Casting
@@ -1283,9 +1332,10 @@ struct Engine {
     sc.row_of.assign(static_cast<std::size_t>(sc.gh), -1);
     for (std::size_t ri = 0; ri < sc.rows.size(); ++ri) sc.row_of[static_cast<std::size_t>(sc.rows[ri].y - sc.gy0)] = static_cast<int>(ri);
     const bool everything = !any_hit;
-    std::vector<PixelRef>& round = sc.est_pixels;  // the scan's list, done with
+    std::vector<Scratch::PixelRef>& round = sc.est_pixels;
     for (bool grew = true; grew;) {
       grew = false;
+      if (!everything) update_hits();
       round.clear();
       for (int gy = 0; gy < sc.gh; ++gy)
         for (int w = 0; w < words; ++w) {
@@ -1314,12 +1364,18 @@ struct Engine {
           }
         }
       sc.holes_detected += static_cast<int64_t>(round.size());
-      cast_in_packets(round, [&](const PixelRef& px, Visit v) {
-        if (v != Visit::Hit) return;
-        ++sc.holes_filled;
-        mark(sc.est_hit, px.x, px.y);
-        grew = true;
-      });
+      auto recover = [&] {
+        uint32_t blank;
+        if (const uint32_t hits = cast_lanes(blank)) {
+          sc.holes_filled += std::popcount(hits);
+          grew = true;
+        }
+      };
+      for (const Scratch::PixelRef& px : round) {
+        lanes.add(px.x, px.y, px.axis, px.side);
+        if (lanes.count == batch_lanes) recover();
+      }
+      if (lanes.count) recover();
     }
   }
 

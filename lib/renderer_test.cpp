@@ -304,8 +304,10 @@ TEST_F(TubeScene, EarlyScanLineTerminationHolesAreRecovered) {
   }
 }
 
-// Local rays one at a time (the paper's setting, --packets off) against packets of eight, with EST and without:
-// the same scan decides which pixels are cast, so the rays cast and every pixel must agree, up to float rounding.
+// Local rays one at a time (the paper's setting, --packets off) against packets of eight, with EST and without.
+// Without EST the same pixels are cast. With EST a line in packets learns its pixels' outcomes a packet at a time,
+// so it stops at the same pixel or later, never earlier: the packets cast at least the rays cast one at a time (the
+// paper's line-by-line scan), at most those EST off casts, and with recovery every pixel must agree either way.
 TEST_F(TubeScene, OneRayAtATimeEqualsPackets) {
   std::mt19937 rng(5);
   std::uniform_real_distribution<double> u(0, 1);
@@ -313,6 +315,7 @@ TEST_F(TubeScene, OneRayAtATimeEqualsPackets) {
   for (int i = 0; i < 16; ++i) {
     const CameraFrame c = random_camera(rng, i % 2 == 1);
     const Scene s = one_surface(-900 + 800 * u(rng));
+    double rays_off = 0;
     for (const bool est : {false, true}) {
       RenderOptions o;
       o.est = o.hole_fill = est;
@@ -323,8 +326,15 @@ TEST_F(TubeScene, OneRayAtATimeEqualsPackets) {
       const Agreement d = compare(a, b, 1e-4, 1);
       EXPECT_EQ(d.depth_mismatch, 0) << "camera " << i << (est ? " with EST" : "");
       EXPECT_EQ(d.id_mismatch, 0) << "camera " << i << (est ? " with EST" : "");
-      EXPECT_EQ(in_packets.local_rays_per_pixel, one_by_one.local_rays_per_pixel) << "camera " << i;
-      EXPECT_EQ(in_packets.holes_detected, one_by_one.holes_detected) << "camera " << i;
+      if (!est) {
+        rays_off = one_by_one.local_rays_per_pixel;
+        EXPECT_EQ(in_packets.local_rays_per_pixel, one_by_one.local_rays_per_pixel) << "camera " << i;
+        EXPECT_EQ(in_packets.holes_detected, 0) << "camera " << i;
+      } else {
+        EXPECT_GE(in_packets.local_rays_per_pixel, one_by_one.local_rays_per_pixel) << "camera " << i;
+        EXPECT_LE(in_packets.local_rays_per_pixel, rays_off) << "camera " << i;
+        EXPECT_LE(one_by_one.local_rays_per_pixel, rays_off) << "camera " << i;
+      }
       // Eight lanes a packet at most; the scalar path traces none.
       EXPECT_GE(in_packets.ray_packets * 8, in_packets.local_rays) << "camera " << i;
       EXPECT_EQ(one_by_one.ray_packets, 0) << "camera " << i;
