@@ -725,22 +725,22 @@ struct Engine {
                                batch.x, batch.y, batch.count);
         scan_est(order, sub != 0, mask, kPacketLanes, sc, lanes);
       } else {
-        int x1[1], y1[1], count = 0;
+        int lane_x[1], lane_y[1], count = 0;
         int8_t axis = 0, side = 0;
         auto lanes = est_lanes([&](int x, int y, int a, int sd) {
-                                 x1[0] = x;
-                                 y1[0] = y;
+                                 lane_x[0] = x;
+                                 lane_y[0] = y;
                                  axis = static_cast<int8_t>(a);
                                  side = static_cast<int8_t>(sd);
                                  count = 1;
                                },
                                [&](uint32_t& hits) {
                                  count = 0;
-                                 const Visit v = cast(x1[0], y1[0], axis, side);
+                                 const Visit v = cast(lane_x[0], lane_y[0], axis, side);
                                  hits = v == Visit::Hit ? 1u : 0u;
                                  return v == Visit::NotNeeded ? 0u : 1u;
                                },
-                               x1, y1, count);
+                               lane_x, lane_y, count);
         scan_est(order, sub != 0, mask, 1, sc, lanes);
       }
     } else if (packets) {
@@ -982,13 +982,16 @@ struct Engine {
     int64_t surface_cells = 0;
     for (int i = 0; i < nact; ++i)
       for (int wi = 0; wi < R.words_per_cell; ++wi) surface_cells += std::popcount(act[i].bits[wi]);
+    const double min_pixels = R.options.est_min_pixels_per_cell * static_cast<double>(surface_cells);
+    // The projection's bounding grid holds at least its pixels: most far macro-cells fail the gate on it alone.
+    if (static_cast<double>(sc.gw) * static_cast<double>(sc.gh) < min_pixels) return false;
     int64_t pixels = 0;
     for (const RowSpans& row : sc.rows) {
       int lo, hi;
       if (!row_limits(sc, row, footprint, lo, hi)) continue;
       for (int k = 0; k < row.count; ++k) pixels += std::max(0, std::min(row.spans[k].x_end, hi) - std::max(row.spans[k].x_begin, lo));
     }
-    if (static_cast<double>(pixels) < R.options.est_min_pixels_per_cell * static_cast<double>(surface_cells)) return false;
+    if (static_cast<double>(pixels) < min_pixels) return false;
     if (!is_one_piece()) return false;  // several sheets
     double sum[3] = {0, 0, 0};
     int count = 0;
@@ -1000,7 +1003,13 @@ struct Engine {
     int ncells = 0;
     bool overflow = false;
     const int32_t ox = m[0] * n, oy = m[1] * n, oz = m[2] * n;
-    const double* w = F.w2i;
+    // Normals and view directions are compared in camera space: an index-space gradient's camera components are its
+    // dot products with the camera's axes in index space (the world normal is w2i^T g, and r, u, f are orthonormal).
+    auto camera_normal = [&](const float* g, double nc[3]) {
+      nc[0] = F.r_index[0] * g[0] + F.r_index[1] * g[1] + F.r_index[2] * g[2];
+      nc[1] = F.u_index[0] * g[0] + F.u_index[1] * g[1] + F.u_index[2] * g[2];
+      nc[2] = F.f_index[0] * g[0] + F.f_index[1] * g[1] + F.f_index[2] * g[2];
+    };
     // Each surface's cells in the order of their bits (x fastest), all inside the box trimmed to them.
     auto for_each_cell = [&](const ActiveSurface& a, auto&& f) {
       for (int wi = 0; wi < R.words_per_cell; ++wi)
@@ -1012,28 +1021,25 @@ struct Engine {
     };
     for (int i = 0; i < nact; ++i) {
       const bool ok = for_each_cell(act[i], [&](int bit, int32_t x, int32_t y, int32_t z) {
-        const float* g = act[i].gradients + 3 * bit;
-        double nw[3];
-        for (int b = 0; b < 3; ++b) nw[b] = w[b] * g[0] + w[3 + b] * g[1] + w[6 + b] * g[2];
-        const double len = std::sqrt(nw[0] * nw[0] + nw[1] * nw[1] + nw[2] * nw[2]);
+        double nc[3];
+        camera_normal(act[i].gradients + 3 * bit, nc);
+        const double len = std::sqrt(nc[0] * nc[0] + nc[1] * nc[1] + nc[2] * nc[2]);
         if (!(len > 0)) return false;  // no normal to judge by: no EST here
-        for (int b = 0; b < 3; ++b) nw[b] /= len;
+        for (int b = 0; b < 3; ++b) nc[b] /= len;
         // Orient each normal away from the eye so that sheets seen from either side compare alike.
         const double cc[3] = {x + 0.5, y + 0.5, z + 0.5};
-        double wc[3];
-        F.proj.to_camera(cc, wc);
         double v[3];
-        for (int b = 0; b < 3; ++b) v[b] = wc[0] * F.cam.r[static_cast<std::size_t>(b)] + wc[1] * F.cam.u[static_cast<std::size_t>(b)] + wc[2] * F.cam.f[static_cast<std::size_t>(b)];
+        F.proj.to_camera(cc, v);
         const double vl = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-        double ndv = (nw[0] * v[0] + nw[1] * v[1] + nw[2] * v[2]) / vl;
+        double ndv = (nc[0] * v[0] + nc[1] * v[1] + nc[2] * v[2]) / vl;
         if (ndv < 0) {
-          for (double& q : nw) q = -q;
+          for (double& q : nc) q = -q;
           ndv = -ndv;
         }
-        for (int b = 0; b < 3; ++b) sum[b] += nw[b];
+        for (int b = 0; b < 3; ++b) sum[b] += nc[b];
         ++count;
         if (ncells < 64) {
-          cells_n[ncells++] = {{x, y, z}, {nw[0], nw[1], nw[2]}};
+          cells_n[ncells++] = {{x, y, z}, {nc[0], nc[1], nc[2]}};
         } else {
           overflow = true;
         }
@@ -1049,11 +1055,10 @@ struct Engine {
       // Large macro-cells: check the deviation in a second pass over all surface cells.
       for (int i = 0; i < nact; ++i) {
         const bool ok = for_each_cell(act[i], [&](int bit, int32_t x, int32_t y, int32_t z) {
-          const float* g = act[i].gradients + 3 * bit;
-          double nw[3];
-          for (int b = 0; b < 3; ++b) nw[b] = w[b] * g[0] + w[3 + b] * g[1] + w[6 + b] * g[2];
-          const double len = std::sqrt(nw[0] * nw[0] + nw[1] * nw[1] + nw[2] * nw[2]);
-          const double d = std::abs(nw[0] * mean[0] + nw[1] * mean[1] + nw[2] * mean[2]) / len;
+          double nc[3];
+          camera_normal(act[i].gradients + 3 * bit, nc);
+          const double len = std::sqrt(nc[0] * nc[0] + nc[1] * nc[1] + nc[2] * nc[2]);
+          const double d = std::abs(nc[0] * mean[0] + nc[1] * mean[1] + nc[2] * mean[2]) / len;
           return !(d < prm.deviation_cos) || add_critical(x, y, z, sc, prm);
         });
         if (!ok) return false;
@@ -1069,18 +1074,14 @@ struct Engine {
     double cam_box[3];
     F.proj.to_camera(bc, cam_box);
     if (cam_box[2] <= 0) return false;
-    const double mr = mean[0] * F.cam.r[0] + mean[1] * F.cam.r[1] + mean[2] * F.cam.r[2];
-    const double mu = mean[0] * F.cam.u[0] + mean[1] * F.cam.u[1] + mean[2] * F.cam.u[2];
-    const double mf = mean[0] * F.cam.f[0] + mean[1] * F.cam.f[1] + mean[2] * F.cam.f[2];
     double dx, dy;
     const double bx = F.proj.screen_x(cam_box), by = F.proj.screen_y(cam_box);
-    if (mf > 1e-3) {
-      const double foot[3] = {mr, mu, mf};
-      dx = bx - F.proj.screen_x(foot);
-      dy = by - F.proj.screen_y(foot);
+    if (mean[2] > 1e-3) {  // `mean` is in camera space: its point one unit from the eye is the foot's direction
+      dx = bx - F.proj.screen_x(mean);
+      dy = by - F.proj.screen_y(mean);
     } else {  // the foot lies behind the eye: the sheet recedes against its normal's screen direction
-      dx = -mr;
-      dy = mu;
+      dx = -mean[0];
+      dy = mean[1];
     }
     order = scan_order_from(dx, dy);
     return true;
@@ -1089,10 +1090,16 @@ struct Engine {
   bool add_critical(int32_t x, int32_t y, int32_t z, Scratch& sc, const EstParameters& prm) {
     if (static_cast<int>(sc.critical.size()) >= prm.max_critical_rects) return false;
     Scratch::Rect r{1e300, 1e300, -1e300, -1e300};
+    // The corners from the lowest one by the projection's columns (index axes in camera space).
+    const double p0[3] = {double(x), double(y), double(z)};
+    double c0[3];
+    F.proj.to_camera(p0, c0);
+    const double* m = F.proj.m;
     for (int k = 0; k < 8; ++k) {
-      const double p[3] = {double(x + (k & 1)), double(y + ((k >> 1) & 1)), double(z + ((k >> 2) & 1))};
-      double c[3];
-      F.proj.to_camera(p, c);
+      double c[3] = {c0[0], c0[1], c0[2]};
+      for (int a = 0; a < 3; ++a)
+        if ((k >> a) & 1)
+          for (int row = 0; row < 3; ++row) c[row] += m[3 * row + a];
       if (c[2] <= 1e-6) return false;
       const double sx = F.proj.screen_x(c), sy = F.proj.screen_y(c);
       r.x0 = std::min(r.x0, sx);
@@ -1192,7 +1199,7 @@ struct Engine {
     for (uint32_t m = surfaces; m; m &= m - 1) planes[nplanes++] = 1 + std::countr_zero(m);
     const std::size_t first_word = static_cast<std::size_t>((sc.gy0 - tile.y0) * words);
     if (record) {
-      sc.est_hit.assign(grid_words, 0);
+      sc.est_hit.resize(grid_words);  // update_hits() writes it whole before recovery first reads it
       sc.est_skipped.assign(grid_words, 0);
       sc.est_open_before.resize(grid_words * static_cast<std::size_t>(nplanes));
       for (int p = 0; p < nplanes; ++p)

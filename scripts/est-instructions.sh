@@ -6,9 +6,13 @@
 # scripts/est-timing.sh that decide whether EST pays: quarter-cells (the default), half-cells and no footprint in
 # packets, and one local ray at a time without a footprint (the paper's setting), each under the rules shown.
 # Prints a Markdown table (also OUTPUT/est-instructions.md): instructions a frame, EST off beside on, the ratio, the
-# local rays per pixel and the packets a frame.
+# local rays per pixel and the packets a frame. Then, over quarter-cells, EST's pixels-per-surface-cell gate swept
+# (--est-min-pixels: 0 16 64 256 by default, beside the default gate of the runs above; EST in more or fewer
+# macro-cells): a second table and OUTPUT/
+# est-instructions.png, instructions a frame against local rays per pixel at each gate with EST off beside them.
 #
-#   scripts/est-instructions.sh [--build DIR] [--scene-dir DIR] [--frames A-B] [--jobs N] [--output DIR]
+#   scripts/est-instructions.sh [--build DIR] [--scene-dir DIR] [--frames A-B] [--jobs N] [--gates "G ..."]
+#                               [--output DIR]
 #
 # About four minutes a configuration for the 50 frames of the bench path; --jobs runs that many at once (the
 # counts do not depend on it).
@@ -19,14 +23,16 @@ dir=$here/out/bench-frames/chest-cta
 frames=
 jobs=2
 out=$here/out/est-instructions
+gates="0 16 64 256"
 while [[ $# -gt 0 ]]; do
   case $1 in
     --build) build=$(cd "$2" && pwd); shift ;;
     --scene-dir) dir=$(cd "$2" && pwd); shift ;;
     --frames) frames=$2; shift ;;
     --jobs) jobs=$2; shift ;;
+    --gates) gates=$2; shift ;;
     --output) out=$2; shift ;;
-    -h|--help) sed -n '2,14p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,18p' "$0"; exit 0 ;;
     *) echo "est-instructions.sh: unknown option $1" >&2; exit 2 ;;
   esac
   shift
@@ -36,29 +42,35 @@ for f in scene-labels.nrrd scene.veoct path.json surface.json; do
   [[ -f "$dir/$f" ]] || { echo "est-instructions.sh: $dir/$f missing (run scripts/bench-frames.sh first)" >&2; exit 1; }
 done
 [[ $jobs =~ ^[1-9][0-9]*$ ]] || { echo "est-instructions.sh: --jobs wants a positive number, not '$jobs'" >&2; exit 2; }
+for g in $gates; do
+  [[ $g =~ ^[0-9]+$ ]] || { echo "est-instructions.sh: --gates wants whole numbers of pixels, not '$g'" >&2; exit 2; }
+done
 ct=$here/testdata/chest-cta/ct.nii.gz
 mkdir -p "$out"
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 # footprint sub-cells (0: none):packets:EST:rule
+# SUB:PACKETS:EST:RULE[:GATE]; without a gate, the default one.
 runs="4:on:off:after-hit 4:on:on:after-hit 2:on:off:after-hit 2:on:on:after-hit 0:on:off:after-hit
   0:on:on:after-hit 0:on:on:first-blank 0:off:off:after-hit 0:off:on:first-blank"
-count() {  # count SUB PACKETS EST RULE
-  local sub=$1 packets=$2 est=$3 rule=$4 name=$1-$2-$3-$4
-  local footprint=(--footprint-subcells "$sub") range=()
+for g in $gates; do runs+=" 4:on:on:after-hit:$g"; done
+count() {  # count SUB PACKETS EST RULE [GATE]
+  local sub=$1 packets=$2 est=$3 rule=$4 gate=${5:-} name=$1-$2-$3-$4${5:+-$5}
+  local footprint=(--footprint-subcells "$sub") range=() gating=()
+  [[ -n $gate ]] && gating=(--est-min-pixels "$gate")
   [[ $sub == 0 ]] && footprint=(--footprint off)
   [[ -n $frames ]] && range=(--frames "$frames")
   mkdir -p "$work/$name"
   valgrind --tool=callgrind --toggle-collect='ve::Renderer::render(*' --callgrind-out-file="$work/$name.cg" \
     "$build/bin/verender" --volume "$ct" --labels "$dir/scene-labels.nrrd" --octree "$dir/scene.veoct" \
     --scene "$dir/surface.json" --camera "$dir/path.json" "${range[@]}" --size 512x512 --threads 1 --est "$est" \
-    --hole-fill "$est" --est-rule "$rule" "${footprint[@]}" --packets "$packets" --output "$work/$name/f-%04d.png" \
+    --hole-fill "$est" --est-rule "$rule" "${gating[@]}" "${footprint[@]}" --packets "$packets" --output "$work/$name/f-%04d.png" \
     --stats "$work/$name.json" >"$work/$name.log" 2>&1 || { echo "est-instructions.sh: $name failed:" >&2; tail -3 "$work/$name.log" >&2; return 1; }
 }
 pids=()
 for r in $runs; do
-  IFS=: read -r sub packets est rule <<<"$r"
-  count "$sub" "$packets" "$est" "$rule" &
+  IFS=: read -r sub packets est rule gate <<<"$r"
+  count "$sub" "$packets" "$est" "$rule" "$gate" &
   pids+=($!)
   if ((${#pids[@]} >= jobs)); then
     wait "${pids[0]}"
@@ -78,12 +90,13 @@ def measured(name):
     stats = json.load(open(f"{work}/{name}.json"))
     frames = stats["summary"]["frames"]
     s = stats["summary"]
-    return total / frames, s["local_rays_per_pixel"]["mean"], s["ray_packets"]["mean"]
+    holes = sum(f.get("holes_filled", 0) for f in stats["frames"]) / frames
+    return total / frames, s["local_rays_per_pixel"]["mean"], s["ray_packets"]["mean"], holes
 lines = ["| footprint, local rays, EST rule | EST off: instructions a frame (M), rays/px, packets | EST + recovery: "
          "instructions (M), rays/px, packets | ratio |", "|---|---|---|---|"]
 for r in runs:
-    sub, packets, est, rule = r.split(":")
-    if est == "off":
+    sub, packets, est, rule, *gate = r.split(":")
+    if est == "off" or gate:
         continue
     off = measured(f"{sub}-{packets}-off-after-hit")
     on = measured(f"{sub}-{packets}-on-{rule}")
@@ -92,6 +105,27 @@ for r in runs:
     pk = lambda p: f"{p:.0f}" if p > 0 else "-"
     lines.append(f"| {fp}, {how}, {rule} | {off[0] / 1e6:.1f}, {off[1]:.3f}, {pk(off[2])} "
                  f"| {on[0] / 1e6:.1f}, {on[1]:.3f}, {pk(on[2])} | {on[0] / off[0]:.3f} |")
+# The sweep's runs and the default gate's (its stats say which gate that is), by gate.
+def gate_of(name):
+    return json.load(open(f"{work}/{name}.json"))["est_min_pixels"]
+sweep = sorted([(float(r.split(":")[4]), "4-on-on-after-hit-" + r.split(":")[4]) for r in runs if r.count(":") == 4] +
+               [(gate_of("4-on-on-after-hit"), "4-on-on-after-hit")])
+if len(sweep) > 1:
+    off = measured("4-on-off-after-hit")
+    lines += ["", "Quarter-cells in packets, after-hit, EST's gate (--est-min-pixels) swept; EST off: "
+              f"{off[0] / 1e6:.1f} M, {off[1]:.3f} rays/px, {off[2]:.0f} packets.", "",
+              "| gate (pixels per surface cell) | instructions a frame (M) | ratio to EST off | rays/px | packets "
+              "| holes filled a frame |", "|---|---|---|---|---|---|"]
+    with open(f"{out}/tradeoff.dat", "w") as dat:
+        for g, name in sweep:
+            on = measured(name)
+            lines.append(f"| {g:g}{' (default)' if name == '4-on-on-after-hit' else ''} | {on[0] / 1e6:.1f} | {on[0] / off[0]:.3f} | {on[1]:.3f} | {on[2]:.0f} | {on[3]:.1f} |")
+            dat.write(f"{g:g} {on[1]:.4f} {on[0] / 1e6:.2f}\n")
+        dat.write(f"\n\noff {off[1]:.4f} {off[0] / 1e6:.2f}\n")
 open(f"{out}/est-instructions.md", "w").write("\n".join(lines) + "\n")
 print("\n".join(lines))
 PY
+if [[ -n $gates ]] && command -v gnuplot >/dev/null; then
+  gnuplot -e "data='$out/tradeoff.dat'; output='$out/est-instructions.png'; cost='instructions a frame of Renderer::render (M, callgrind)'" \
+    "$here/scripts/est-tradeoff.gp"
+fi

@@ -154,16 +154,7 @@ plot "$out/wall-2.dat" using 1:4 with lines lw 2 lc rgb "#1b9e77" title "half-ce
      "$out/wall-4.dat" using 1:4 with lines lw 2 lc rgb "#7570b3" title "quarter-cells, EST off", \\
      "" using 1:5 with lines lw 2 dt 2 lc rgb "#7570b3" title "quarter-cells, EST on"
 unset multiplot
-set terminal pngcairo size 900,560 font ",10"
-set output "$out/est-tradeoff.png"
-unset multiplot
-set title "chest-cta trachea path, wall only, quarter-cell footprint, one thread: EST + recovery at each gate\n(--est-min-pixels: no EST in macro-cells with fewer projected pixels per surface cell) against EST off"
-set xlabel "local rays per pixel (mean over 50 frames)"; set ylabel "CPU ms per frame (median)"
-set key top right; set grid
-set arrow from 1.2, graph 0 to 1.2, graph 1 nohead lc rgb "red" dt 2
-set label "the issue's 1.2" at 1.2, graph 0.05 offset 0.5,0 tc rgb "red"
-plot "$out/tradeoff.dat" index 0 using 2:3 with linespoints lw 2 pt 7 lc rgb "#7570b3" title "EST + recovery", \\
-     "" index 0 using 2:3:(sprintf("gate %s", stringcolumn(1))) with labels offset 0,1 notitle, \\
-     "" index 1 using 2:3 with points pt 5 ps 2 lc rgb "#d95f02" title "EST off"
 EOF2
+  gnuplot -e "data='$out/tradeoff.dat'; output='$out/est-tradeoff.png'; cost='CPU ms per frame (median)'" \
+    "$here/scripts/est-tradeoff.gp"
 fi
