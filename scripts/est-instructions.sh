@@ -8,8 +8,8 @@
 # Prints a Markdown table (also OUTPUT/est-instructions.md): instructions a frame, EST off beside on, the ratio, the
 # local rays per pixel and the packets a frame. Then, over quarter-cells, EST's pixels-per-surface-cell gate swept
 # (--est-min-pixels: 0 16 64 256 by default, beside the default gate of the runs above; EST in more or fewer
-# macro-cells): a second table and OUTPUT/
-# est-instructions.png, instructions a frame against local rays per pixel at each gate with EST off beside them.
+# macro-cells): a second table, and OUTPUT/est-instructions.png with instructions a frame against local rays per
+# pixel at each gate, EST off beside them.
 #
 #   scripts/est-instructions.sh [--build DIR] [--scene-dir DIR] [--frames A-B] [--jobs N] [--gates "G ..."]
 #                               [--output DIR]
@@ -49,8 +49,7 @@ ct=$here/testdata/chest-cta/ct.nii.gz
 mkdir -p "$out"
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
-# footprint sub-cells (0: none):packets:EST:rule
-# SUB:PACKETS:EST:RULE[:GATE]; without a gate, the default one.
+# Footprint sub-cells (0: none):packets:EST:rule[:gate]; without a gate, verender's default.
 runs="4:on:off:after-hit 4:on:on:after-hit 2:on:off:after-hit 2:on:on:after-hit 0:on:off:after-hit
   0:on:on:after-hit 0:on:on:first-blank 0:off:off:after-hit 0:off:on:first-blank"
 for g in $gates; do runs+=" 4:on:on:after-hit:$g"; done
