@@ -17,10 +17,10 @@
 #include <string>
 #include <vector>
 
-#include "camera.h"
-#include "gzip.h"
-#include "phantom.h"
-#include "volume_io.h"
+#include "path/camera.h"
+#include "io/gzip.h"
+#include "core/phantom.h"
+#include "io/volume_io.h"
 
 namespace fs = std::filesystem;
 

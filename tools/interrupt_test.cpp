@@ -20,10 +20,10 @@
 #include <thread>
 #include <vector>
 
-#include "camera.h"
-#include "image_io.h"
-#include "phantom.h"
-#include "volume_io.h"
+#include "path/camera.h"
+#include "io/image_io.h"
+#include "core/phantom.h"
+#include "io/volume_io.h"
 
 extern char** environ;
 

@@ -7,8 +7,8 @@
 #include <new>
 #include <string>
 
-#include "error.h"
-#include "interrupt.h"
+#include "core/error.h"
+#include "core/interrupt.h"
 
 namespace ve {
 

@@ -4,10 +4,10 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
-#include "atomic_file.h"
-#include "object_field.h"
-#include "octree.h"
-#include "scene_data.h"
+#include "io/atomic_file.h"
+#include "octree/object_field.h"
+#include "octree/octree.h"
+#include "io/scene_data.h"
 #include "tool_main.h"
 
 int main(int argc, char** argv) {

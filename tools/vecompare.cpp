@@ -16,13 +16,13 @@
 #include <thread>
 #include <vector>
 
-#include "atomic_file.h"
-#include "contact_sheet.h"
-#include "error.h"
-#include "image_compare.h"
-#include "image_io.h"
-#include "interrupt.h"
-#include "progress.h"
+#include "io/atomic_file.h"
+#include "compare/contact_sheet.h"
+#include "core/error.h"
+#include "compare/image_compare.h"
+#include "io/image_io.h"
+#include "core/interrupt.h"
+#include "core/progress.h"
 
 namespace fs = std::filesystem;
 

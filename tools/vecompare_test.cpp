@@ -16,7 +16,7 @@
 #include <string>
 #include <vector>
 
-#include "image_io.h"
+#include "io/image_io.h"
 
 namespace fs = std::filesystem;
 

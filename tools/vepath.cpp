@@ -7,12 +7,12 @@
 #include <string>
 #include <vector>
 
-#include "atomic_file.h"
-#include "camera.h"
-#include "camera_path.h"
-#include "centerline.h"
+#include "io/atomic_file.h"
+#include "path/camera.h"
+#include "path/camera_path.h"
+#include "path/centerline.h"
 #include "tool_main.h"
-#include "volume_io.h"
+#include "io/volume_io.h"
 
 namespace {
 

@@ -11,8 +11,8 @@
 #include <sstream>
 #include <string>
 
-#include "camera.h"
-#include "volume_io.h"
+#include "path/camera.h"
+#include "io/volume_io.h"
 
 namespace fs = std::filesystem;
 

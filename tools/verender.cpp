@@ -4,17 +4,17 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
-#include "atomic_file.h"
-#include "camera.h"
-#include "colormap.h"
-#include "frame_pattern.h"
-#include "image_io.h"
-#include "interrupt.h"
-#include "octree.h"
-#include "progress.h"
-#include "renderer.h"
-#include "scene.h"
-#include "scene_data.h"
+#include "io/atomic_file.h"
+#include "path/camera.h"
+#include "core/colormap.h"
+#include "core/frame_pattern.h"
+#include "io/image_io.h"
+#include "core/interrupt.h"
+#include "octree/octree.h"
+#include "core/progress.h"
+#include "render/renderer.h"
+#include "render/scene.h"
+#include "io/scene_data.h"
 #include "tool_main.h"
 
 namespace {

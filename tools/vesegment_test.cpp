@@ -10,8 +10,8 @@
 #include <sstream>
 #include <string>
 
-#include "segmentation_report.h"
-#include "volume_io.h"
+#include "segment/segmentation_report.h"
+#include "io/volume_io.h"
 
 namespace fs = std::filesystem;
 

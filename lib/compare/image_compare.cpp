@@ -1,0 +1,606 @@
+#include "compare/image_compare.h"
+
+#include <OpenImageIO/imageio.h>
+#include <sys/mman.h>
+
+#include <algorithm>
+#include <array>
+#include <cctype>
+#include <cmath>
+#include <cstddef>
+#include <cstdlib>
+#include <cstring>
+#include <exception>
+#include <filesystem>
+#include <iterator>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <thread>
+#include <type_traits>
+
+#include "core/colormap.h"
+#include "core/error.h"
+
+namespace ve {
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr int kSsimWindow = 7;
+constexpr double kSsimK1 = 0.01, kSsimK2 = 0.03;
+constexpr float kLumaR = 0.2126f, kLumaG = 0.7152f, kLumaB = 0.0722f;
+
+std::string one_line(std::string text) {
+  while (!text.empty() && (text.back() == '\n' || text.back() == ' ')) text.pop_back();
+  for (char& ch : text)
+    if (ch == '\n' || ch == '\t') ch = ' ';
+  return text.empty() ? "unknown OpenImageIO error" : text;
+}
+
+// Half-float samples, kept as their bits.
+struct Half {
+  uint16_t bits;
+};
+
+// Integer and half samples become floats through tables that OpenImageIO itself filled, so every value is bit
+// for bit the one its own conversion (and so idiff) produces.
+std::vector<float> make_table(OIIO::TypeDesc from, std::size_t n) {
+  std::vector<uint16_t> codes(n);
+  for (std::size_t i = 0; i < n; ++i) codes[i] = static_cast<uint16_t>(i);
+  std::vector<uint8_t> bytes(n);
+  for (std::size_t i = 0; i < n; ++i) bytes[i] = static_cast<uint8_t>(i);
+  std::vector<float> values(n);
+  const void* src = from == OIIO::TypeDesc::UINT8 ? static_cast<const void*>(bytes.data()) : codes.data();
+  OIIO::convert_pixel_values(from, src, OIIO::TypeFloat, values.data(), static_cast<int>(n));
+  return values;
+}
+
+template <class T>
+const float* to_float_table() {
+  if constexpr (std::is_same_v<T, uint8_t>) {
+    static const std::vector<float> t = make_table(OIIO::TypeDesc::UINT8, 256);
+    return t.data();
+  } else if constexpr (std::is_same_v<T, uint16_t>) {
+    static const std::vector<float> t = make_table(OIIO::TypeDesc::UINT16, 65536);
+    return t.data();
+  } else if constexpr (std::is_same_v<T, Half>) {
+    static const std::vector<float> t = make_table(OIIO::TypeDesc::HALF, 65536);
+    return t.data();
+  } else {
+    return nullptr;
+  }
+}
+
+template <class T>
+struct Sampler {
+  const T* data;
+  const float* table;
+  float operator()(std::size_t i) const {
+    if constexpr (std::is_same_v<T, float>) {
+      return data[i];
+    } else if constexpr (std::is_same_v<T, Half>) {
+      return table[data[i].bits];
+    } else {
+      return table[data[i]];
+    }
+  }
+};
+
+// Sliding 7 x 7 box sums of Y, Y^2 and the cross product, fed one row at a time; every window that has all its
+// rows adds its SSIM to `sum`.
+class SsimWindows {
+ public:
+  SsimWindows(int width, int height) : w_(width), s_(std::max(1, std::min({kSsimWindow, width, height}))) {
+    const std::size_t w = static_cast<std::size_t>(w_);
+    for (auto& col : cols_) col.assign(w, 0.0);
+    ring_a_.assign(w * static_cast<std::size_t>(s_), 0.0f);
+    ring_b_.assign(w * static_cast<std::size_t>(s_), 0.0f);
+    const double n = static_cast<double>(s_) * s_;
+    inv_n_ = 1.0 / n;
+    cov_norm_ = n > 1 ? n / (n - 1) : 1.0;
+  }
+
+  int window() const { return s_; }
+
+  void push(const float* la, const float* lb) {
+    const std::size_t w = static_cast<std::size_t>(w_);
+    float* ra = &ring_a_[(rows_ % static_cast<std::size_t>(s_)) * w];
+    float* rb = &ring_b_[(rows_ % static_cast<std::size_t>(s_)) * w];
+    if (rows_ >= static_cast<std::size_t>(s_)) {
+      for (std::size_t x = 0; x < w; ++x) {
+        const double a = ra[x], b = rb[x];
+        cols_[0][x] -= a;
+        cols_[1][x] -= b;
+        cols_[2][x] -= a * a;
+        cols_[3][x] -= b * b;
+        cols_[4][x] -= a * b;
+      }
+    }
+    for (std::size_t x = 0; x < w; ++x) {
+      const double a = la[x], b = lb[x];
+      ra[x] = la[x];
+      rb[x] = lb[x];
+      cols_[0][x] += a;
+      cols_[1][x] += b;
+      cols_[2][x] += a * a;
+      cols_[3][x] += b * b;
+      cols_[4][x] += a * b;
+    }
+    ++rows_;
+    if (rows_ >= static_cast<std::size_t>(s_)) slide();
+  }
+
+  double sum = 0.0;
+  int64_t count = 0;
+
+ private:
+  void slide() {
+    const double c1 = kSsimK1 * kSsimK1, c2 = kSsimK2 * kSsimK2;
+    std::array<double, 5> acc{};
+    for (int x = 0; x < s_; ++x)
+      for (int q = 0; q < 5; ++q) acc[q] += cols_[q][static_cast<std::size_t>(x)];
+    for (int x0 = 0;; ++x0) {
+      const double ua = acc[0] * inv_n_, ub = acc[1] * inv_n_;
+      const double va = cov_norm_ * (acc[2] * inv_n_ - ua * ua);
+      const double vb = cov_norm_ * (acc[3] * inv_n_ - ub * ub);
+      const double vab = cov_norm_ * (acc[4] * inv_n_ - ua * ub);
+      sum += ((2 * ua * ub + c1) * (2 * vab + c2)) / ((ua * ua + ub * ub + c1) * (va + vb + c2));
+      ++count;
+      if (x0 + s_ >= w_) break;
+      const std::size_t in = static_cast<std::size_t>(x0 + s_), out = static_cast<std::size_t>(x0);
+      for (int q = 0; q < 5; ++q) acc[q] += cols_[q][in] - cols_[q][out];
+    }
+  }
+
+  int w_, s_;
+  double inv_n_ = 1, cov_norm_ = 1;
+  std::array<std::vector<double>, 5> cols_;
+  std::vector<float> ring_a_, ring_b_;
+  std::size_t rows_ = 0;
+};
+
+struct Tally {
+  double sum_e = 0, sum_e2 = 0;
+  float peak = 1.0f;
+  double max_error = 0;
+  int max_x = 0, max_y = 0, max_c = 0;
+  int64_t warn = 0, fail = 0, nonfinite = 0;
+  double ssim_sum = 0;
+  int64_t ssim_count = 0;
+};
+
+struct Thresholds {
+  double fail, warn, fail_rel, warn_rel;
+  CompareMode mode;
+};
+
+template <class TA, class TB>
+struct Kernel {
+  Sampler<TA> a;
+  Sampler<TB> b;
+  int width, height, channels;
+  Thresholds th;
+  bool ssim;
+  float* magnitude;  // may be null
+  float* signed_diff;
+
+  static constexpr bool kMayBeNonFinite =
+      std::is_same_v<TA, float> || std::is_same_v<TB, float> || std::is_same_v<TA, Half> || std::is_same_v<TB, Half>;
+
+  bool matching_nonfinite(float av, float bv) const {
+    switch (th.mode) {
+      case CompareMode::Numeric: return std::isnan(av) == std::isnan(bv) && std::isinf(av) == std::isinf(bv);
+      case CompareMode::Depth: return !std::isfinite(av) && !std::isfinite(bv);
+      case CompareMode::Exact: return av == bv || (std::isnan(av) && std::isnan(bv));
+    }
+    return false;
+  }
+
+  void luminance_row(int y, float* la, float* lb) const {
+    const std::size_t nc = static_cast<std::size_t>(channels);
+    const std::size_t row = static_cast<std::size_t>(y) * static_cast<std::size_t>(width) * nc;
+    for (int x = 0; x < width; ++x) {
+      const std::size_t p = row + static_cast<std::size_t>(x) * nc;
+      la[x] = luma(a, p);
+      lb[x] = luma(b, p);
+    }
+  }
+
+  template <class S>
+  float luma(const S& s, std::size_t p) const {
+    float y = channels >= 3 ? kLumaR * s(p) + kLumaG * s(p + 1) + kLumaB * s(p + 2) : s(p);
+    if constexpr (kMayBeNonFinite) {
+      if (!std::isfinite(y)) y = 0.0f;
+    }
+    return y;
+  }
+
+  // idiff's per-value rule, including its order-dependent treatment of the first non-finite mismatch.
+  void metrics_row(int y, Tally& t, bool& saw_nonfinite) const {
+    const std::size_t nc = static_cast<std::size_t>(channels);
+    const std::size_t row = static_cast<std::size_t>(y) * static_cast<std::size_t>(width) * nc;
+    double row_e = 0, row_e2 = 0;
+    for (int x = 0; x < width; ++x) {
+      const std::size_t p = row + static_cast<std::size_t>(x) * nc;
+      bool warned = false, failed = false, mismatch = false;
+      float mag = 0.0f;
+      for (int c = 0; c < channels; ++c) {
+        const float av = a(p + static_cast<std::size_t>(c)), bv = b(p + static_cast<std::size_t>(c));
+        if (signed_diff) signed_diff[p + static_cast<std::size_t>(c)] = 0.0f;
+        if constexpr (kMayBeNonFinite) {
+          if (!std::isfinite(av) || !std::isfinite(bv)) {
+            if (matching_nonfinite(av, bv)) continue;
+            mismatch = true;
+            mag = std::numeric_limits<float>::infinity();
+            if (signed_diff) signed_diff[p + static_cast<std::size_t>(c)] = av - bv;
+            if (th.mode != CompareMode::Numeric) {
+              warned = failed = true;
+              if (std::isfinite(t.max_error)) set_max(t, kInf, x, y, c);
+              continue;
+            }
+            saw_nonfinite = true;
+            if (std::isfinite(t.max_error)) {
+              set_max(t, kInf, x, y, c);
+              continue;
+            }
+          }
+        }
+        const float aabs = std::abs(av), babs = std::abs(bv);
+        const float meanabs = static_cast<float>(aabs * (1.0 - 0.5) + babs * 0.5);
+        const float maxabs = std::max(aabs, babs);
+        t.peak = std::max(t.peak, maxabs);
+        const double f = std::abs(av - bv);
+        row_e += f;
+        row_e2 += f * f;
+        if (signed_diff) signed_diff[p + static_cast<std::size_t>(c)] = av - bv;
+        if (!(static_cast<float>(f) <= mag)) mag = static_cast<float>(f);
+        if (!(f <= t.max_error)) set_max(t, f, x, y, c);
+        if (!warned || !failed) {
+          const double rel = meanabs > 0.0f ? f / meanabs : 0.0;
+          if (!warned && !(f <= th.warn) && !(rel <= th.warn_rel)) warned = true;
+          if (!failed && !(f <= th.fail) && !(rel <= th.fail_rel)) failed = true;
+        }
+      }
+      t.warn += warned;
+      t.fail += failed;
+      t.nonfinite += mismatch;
+      if (magnitude)
+        magnitude[static_cast<std::size_t>(y) * static_cast<std::size_t>(width) + static_cast<std::size_t>(x)] = mag;
+    }
+    t.sum_e += row_e;
+    t.sum_e2 += row_e2;
+  }
+
+  static void set_max(Tally& t, double f, int x, int y, int c) {
+    t.max_error = f;
+    t.max_x = x;
+    t.max_y = y;
+    t.max_c = c;
+  }
+
+  // Metrics over rows [y0, y1); SSIM over the windows whose top row is in [y0, y1).
+  Tally band(int y0, int y1, bool& saw_nonfinite) const {
+    Tally t;
+    std::vector<float> la, lb;
+    std::unique_ptr<SsimWindows> windows;
+    int ssim_end = y0;
+    if (ssim) {
+      windows = std::make_unique<SsimWindows>(width, height);
+      la.resize(static_cast<std::size_t>(width));
+      lb.resize(static_cast<std::size_t>(width));
+      const int s = windows->window();
+      ssim_end = std::min(height, std::min(y1, height - s + 1) + s - 1);
+      if (y0 > height - s) ssim_end = y0;  // no window starts here
+    }
+    for (int y = y0; y < std::max(y1, ssim_end); ++y) {
+      if (y < y1) metrics_row(y, t, saw_nonfinite);
+      if (y < ssim_end) {
+        luminance_row(y, la.data(), lb.data());
+        windows->push(la.data(), lb.data());
+      }
+    }
+    if (windows) {
+      t.ssim_sum = windows->sum;
+      t.ssim_count = windows->count;
+    }
+    return t;
+  }
+};
+
+void merge(Tally& into, const Tally& later) {
+  into.sum_e += later.sum_e;
+  into.sum_e2 += later.sum_e2;
+  into.peak = std::max(into.peak, later.peak);
+  if (later.max_error > into.max_error) {
+    into.max_error = later.max_error;
+    into.max_x = later.max_x;
+    into.max_y = later.max_y;
+    into.max_c = later.max_c;
+  }
+  into.warn += later.warn;
+  into.fail += later.fail;
+  into.nonfinite += later.nonfinite;
+  into.ssim_sum += later.ssim_sum;
+  into.ssim_count += later.ssim_count;
+}
+
+template <class TA, class TB>
+Tally run(const Kernel<TA, TB>& k) {
+  const int64_t values = static_cast<int64_t>(k.width) * k.height * k.channels;
+  const bool split =
+      values >= (int64_t{1} << 18) && k.height >= 4 * kSsimWindow && std::thread::hardware_concurrency() > 1;
+  bool saw0 = false;
+  if (!split) return k.band(0, k.height, saw0);
+  const int mid = k.height / 2;
+  bool saw1 = false;
+  Tally lower;
+  std::exception_ptr worker_error;
+  std::thread worker([&] {
+    try {
+      lower = k.band(mid, k.height, saw1);
+    } catch (...) {
+      worker_error = std::current_exception();
+    }
+  });
+  Tally upper;
+  try {
+    upper = k.band(0, mid, saw0);
+  } catch (...) {
+    worker.join();
+    throw;
+  }
+  worker.join();
+  if (worker_error) std::rethrow_exception(worker_error);
+  // idiff's handling of a non-finite mismatch depends on everything before it in scan order.
+  if (k.th.mode == CompareMode::Numeric && (saw0 || saw1)) {
+    bool saw = false;
+    return k.band(0, k.height, saw);
+  }
+  merge(upper, lower);
+  return upper;
+}
+
+template <class TA, class TB>
+Tally dispatch_b(const StoredImage& A, const StoredImage& B, Sampler<TA> sa, const Thresholds& th, bool ssim,
+                 float* mag, float* sgn) {
+  const Sampler<TB> sb{static_cast<const TB*>(B.data()), to_float_table<TB>()};
+  const Kernel<TA, TB> k{sa, sb, A.width(), A.height(), A.channels(), th, ssim, mag, sgn};
+  return run(k);
+}
+
+template <class TA>
+Tally dispatch_a(const StoredImage& A, const StoredImage& B, const Thresholds& th, bool ssim, float* mag, float* sgn) {
+  const Sampler<TA> sa{static_cast<const TA*>(A.data()), to_float_table<TA>()};
+  switch (B.type()) {
+    case StoredImage::Type::UInt8: return dispatch_b<TA, uint8_t>(A, B, sa, th, ssim, mag, sgn);
+    case StoredImage::Type::UInt16: return dispatch_b<TA, uint16_t>(A, B, sa, th, ssim, mag, sgn);
+    case StoredImage::Type::Half: return dispatch_b<TA, Half>(A, B, sa, th, ssim, mag, sgn);
+    case StoredImage::Type::Float32: break;
+  }
+  return dispatch_b<TA, float>(A, B, sa, th, ssim, mag, sgn);
+}
+
+// Frame-sized buffers on transparent huge pages where the kernel offers them: on these virtual machines the
+// page faults of filling a fresh buffer cost more than decoding into it. Left uninitialised on purpose, since
+// the reader overwrites every byte.
+std::shared_ptr<unsigned char[]> allocate_samples(std::size_t bytes) {
+  constexpr std::size_t kHuge = std::size_t{2} << 20;
+  if (bytes < 2 * kHuge) return std::shared_ptr<unsigned char[]>(new unsigned char[bytes]);
+  const std::size_t rounded = (bytes + kHuge - 1) / kHuge * kHuge;
+  void* p = std::aligned_alloc(kHuge, rounded);
+  if (!p) throw std::bad_alloc();
+  ::madvise(p, rounded, MADV_HUGEPAGE);  // advice only: failure just means ordinary pages
+  return std::shared_ptr<unsigned char[]>(static_cast<unsigned char*>(p), [](unsigned char* q) { std::free(q); });
+}
+
+}  // namespace
+
+const char* status_name(CompareStatus s) {
+  switch (s) {
+    case CompareStatus::Ok: return "ok";
+    case CompareStatus::Warning: return "warning";
+    case CompareStatus::Failure: return "failure";
+    case CompareStatus::SizeMismatch: return "size_mismatch";
+    case CompareStatus::FileError: return "file_error";
+  }
+  return "unknown";
+}
+
+StoredImage StoredImage::read(const std::string& path) {
+  auto in = OIIO::ImageInput::open(path);
+  if (!in) throw InputError(path, one_line(OIIO::geterror()));
+  const OIIO::ImageSpec spec = in->spec();
+  if (spec.depth > 1) throw InputError(path, "is a volume image (depth " + std::to_string(spec.depth) + "), not 2D");
+  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0) throw InputError(path, "has no pixels");
+  StoredImage img;
+  img.width_ = spec.width;
+  img.height_ = spec.height;
+  img.channels_ = spec.nchannels;
+  img.channel_names_ = spec.channelnames;
+  OIIO::TypeDesc as = OIIO::TypeFloat;
+  img.type_ = Type::Float32;
+  if (spec.channelformats.empty()) {
+    if (spec.format == OIIO::TypeDesc::UINT8) {
+      as = OIIO::TypeDesc::UINT8;
+      img.type_ = Type::UInt8;
+    } else if (spec.format == OIIO::TypeDesc::UINT16) {
+      as = OIIO::TypeDesc::UINT16;
+      img.type_ = Type::UInt16;
+    } else if (spec.format == OIIO::TypeDesc::HALF) {
+      as = OIIO::TypeDesc::HALF;
+      img.type_ = Type::Half;
+    }
+  }
+  const std::size_t count = static_cast<std::size_t>(spec.width) * static_cast<std::size_t>(spec.height) *
+                            static_cast<std::size_t>(spec.nchannels);
+  if (count > std::numeric_limits<std::size_t>::max() / 8) throw InputError(path, "is too large");
+  img.owned_ = allocate_samples(count * as.size());
+  if (!in->read_image(0, 0, 0, spec.nchannels, as, img.owned_.get())) throw InputError(path, one_line(in->geterror()));
+  in->close();
+  img.data_ = img.owned_.get();
+  return img;
+}
+
+StoredImage StoredImage::wrap(const Image& image) {
+  StoredImage img;
+  img.width_ = image.width;
+  img.height_ = image.height;
+  img.channels_ = image.channels;
+  img.type_ = Type::Float32;
+  img.data_ = image.pixels.data();
+  return img;
+}
+
+std::string StoredImage::channel_name(int c) const {
+  if (c >= 0 && static_cast<std::size_t>(c) < channel_names_.size() &&
+      !channel_names_[static_cast<std::size_t>(c)].empty())
+    return channel_names_[static_cast<std::size_t>(c)];
+  static const char* const rgba[] = {"R", "G", "B", "A"};
+  if (channels_ <= 2 && c == 0) return "Y";
+  if (channels_ == 2 && c == 1) return "A";
+  if (channels_ >= 3 && c >= 0 && c < 4) return rgba[c];
+  return "channel " + std::to_string(c);
+}
+
+float StoredImage::value(int x, int y, int c) const {
+  const std::size_t i = (static_cast<std::size_t>(y) * static_cast<std::size_t>(width_) + static_cast<std::size_t>(x)) *
+                            static_cast<std::size_t>(channels_) +
+                        static_cast<std::size_t>(c);
+  switch (type_) {
+    case Type::UInt8: return to_float_table<uint8_t>()[static_cast<const uint8_t*>(data_)[i]];
+    case Type::UInt16: return to_float_table<uint16_t>()[static_cast<const uint16_t*>(data_)[i]];
+    case Type::Half: return to_float_table<Half>()[static_cast<const uint16_t*>(data_)[i]];
+    case Type::Float32: break;
+  }
+  return static_cast<const float*>(data_)[i];
+}
+
+Image StoredImage::to_image() const {
+  Image out;
+  out.width = width_;
+  out.height = height_;
+  out.channels = channels_;
+  const std::size_t n =
+      static_cast<std::size_t>(width_) * static_cast<std::size_t>(height_) * static_cast<std::size_t>(channels_);
+  out.pixels.resize(n);
+  auto convert = [&](const float* table, const auto* d) {
+    for (std::size_t i = 0; i < n; ++i) out.pixels[i] = table[d[i]];
+  };
+  switch (type_) {
+    case Type::UInt8: convert(to_float_table<uint8_t>(), static_cast<const uint8_t*>(data_)); break;
+    case Type::UInt16: convert(to_float_table<uint16_t>(), static_cast<const uint16_t*>(data_)); break;
+    case Type::Half: convert(to_float_table<Half>(), static_cast<const uint16_t*>(data_)); break;
+    case Type::Float32:
+      if (n) std::memcpy(out.pixels.data(), data_, n * sizeof(float));
+      break;
+  }
+  return out;
+}
+
+CompareStatus verdict(const CompareMetrics& m, const CompareOptions& o) {
+  if (m.status == CompareStatus::SizeMismatch || m.status == CompareStatus::FileError) return m.status;
+  const double pixels = std::max<double>(1.0, static_cast<double>(m.width) * m.height);
+  const int allow = o.mode == CompareMode::Exact ? 0 : o.allow_failures;
+  const double fail_percent = o.mode == CompareMode::Exact ? 0.0 : o.fail_percent;
+  const double hard_fail = o.mode == CompareMode::Exact ? kInf : o.hard_fail;
+  if (m.fail_pixels <= static_cast<int64_t>(allow)) return CompareStatus::Ok;
+  if (static_cast<double>(m.fail_pixels) > fail_percent / 100.0 * pixels || m.max_error > hard_fail)
+    return CompareStatus::Failure;
+  if (static_cast<double>(m.warn_pixels) > o.warn_percent / 100.0 * pixels || m.max_error > o.hard_warn)
+    return CompareStatus::Warning;
+  return CompareStatus::Ok;
+}
+
+CompareMetrics compare_images(const StoredImage& A, const StoredImage& B, const CompareOptions& o) {
+  CompareMetrics m;
+  m.width = A.width();
+  m.height = A.height();
+  m.channels = A.channels();
+  if (A.width() != B.width() || A.height() != B.height() || A.channels() != B.channels()) {
+    m.status = CompareStatus::SizeMismatch;
+    m.ssim = std::numeric_limits<double>::quiet_NaN();
+    return m;
+  }
+  Thresholds th{o.fail, o.warn, o.fail_relative, o.warn_relative, o.mode};
+  if (o.mode == CompareMode::Depth) th = {o.depth_tolerance, o.depth_tolerance, 0.0, 0.0, o.mode};
+  if (o.mode == CompareMode::Exact) th = {0.0, 0.0, 0.0, 0.0, o.mode};
+  // Thresholds are floats in idiff and compared against double errors; keep that rounding.
+  m.fail_threshold = static_cast<float>(th.fail);
+  m.warn_threshold = static_cast<float>(th.warn);
+  th.fail = m.fail_threshold;
+  th.warn = m.warn_threshold;
+  th.fail_rel = static_cast<float>(th.fail_rel);
+  th.warn_rel = static_cast<float>(th.warn_rel);
+
+  const std::size_t pixels = static_cast<std::size_t>(A.width()) * static_cast<std::size_t>(A.height());
+  if (o.want_magnitude) m.difference_magnitude.resize(pixels);
+  if (o.want_signed) m.signed_difference.resize(pixels * static_cast<std::size_t>(A.channels()));
+  float* mag = o.want_magnitude ? m.difference_magnitude.data() : nullptr;
+  float* sgn = o.want_signed ? m.signed_difference.data() : nullptr;
+  const bool ssim = o.ssim && o.mode != CompareMode::Depth;
+
+  Tally t;
+  switch (A.type()) {
+    case StoredImage::Type::UInt8: t = dispatch_a<uint8_t>(A, B, th, ssim, mag, sgn); break;
+    case StoredImage::Type::UInt16: t = dispatch_a<uint16_t>(A, B, th, ssim, mag, sgn); break;
+    case StoredImage::Type::Half: t = dispatch_a<Half>(A, B, th, ssim, mag, sgn); break;
+    case StoredImage::Type::Float32: t = dispatch_a<float>(A, B, th, ssim, mag, sgn); break;
+  }
+
+  const double values = static_cast<double>(pixels) * A.channels();
+  const double npels = std::max<double>(1.0, static_cast<double>(pixels));
+  m.mean_error = t.sum_e / values;
+  m.rms_error = std::sqrt(t.sum_e2 / values);
+  m.psnr = 20.0 * std::log10(t.peak / m.rms_error);
+  m.max_error = t.max_error;
+  m.max_error_x = t.max_x;
+  m.max_error_y = t.max_y;
+  m.max_error_channel = t.max_c;
+  m.warn_pixels = t.warn;
+  m.fail_pixels = t.fail;
+  m.nonfinite_mismatch_pixels = t.nonfinite;
+  m.warn_percent = 100.0 * static_cast<double>(t.warn) / npels;
+  m.fail_percent = 100.0 * static_cast<double>(t.fail) / npels;
+  if (ssim && t.ssim_count > 0) m.ssim = t.ssim_sum / static_cast<double>(t.ssim_count);
+  m.status = verdict(m, o);
+  return m;
+}
+
+CompareMetrics compare_images(const Image& a, const Image& b, const CompareOptions& options) {
+  return compare_images(StoredImage::wrap(a), StoredImage::wrap(b), options);
+}
+
+double ssim_luminance(const std::vector<float>& a, const std::vector<float>& b, int width, int height) {
+  if (width <= 0 || height <= 0) return std::numeric_limits<double>::quiet_NaN();
+  SsimWindows windows(width, height);
+  for (int y = 0; y < height; ++y) {
+    const std::size_t row = static_cast<std::size_t>(y) * static_cast<std::size_t>(width);
+    windows.push(&a[row], &b[row]);
+  }
+  return windows.count > 0 ? windows.sum / static_cast<double>(windows.count)
+                           : std::numeric_limits<double>::quiet_NaN();
+}
+
+Image difference_picture(const CompareMetrics& m, double scale) {
+  Image out;
+  out.width = m.width;
+  out.height = m.height;
+  out.channels = 3;
+  const std::size_t n = static_cast<std::size_t>(m.width) * static_cast<std::size_t>(m.height);
+  if (m.difference_magnitude.size() != n) return out;
+  if (!(scale > 0)) {
+    float top = 0.0f;
+    for (float v : m.difference_magnitude)
+      if (std::isfinite(v) && v > top) top = v;
+    scale = top > 0.0f ? 1.0 / top : 1.0;
+  }
+  out.pixels.resize(n * 3);
+  for (std::size_t i = 0; i < n; ++i) {
+    const float v = m.difference_magnitude[i];
+    const auto rgb = heat_color(std::isfinite(v) ? v * scale : 1.0);
+    for (std::size_t c = 0; c < 3; ++c) out.pixels[i * 3 + c] = rgb[c] / 255.0f;
+  }
+  return out;
+}
+
+}  // namespace ve

@@ -1,0 +1,162 @@
+// The renderer's state (see render/README.md): the scene's surfaces with their per-macro-cell caches, each pixel's
+// compositing state, each render thread's scratch, and the frame's camera in index space. Renderer::Impl holds them
+// and says the frame's steps in order (renderer.cpp); the tile engine (tile_engine.h) does the work of one tile.
+#pragma once
+#include <atomic>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "octree/field.h"
+#include "octree/object_field.h"
+#include "octree/octree.h"
+#include "path/camera.h"
+#include "render/raster.h"
+#include "render/renderer.h"
+#include "render/scene.h"
+#include "render/traversal.h"
+
+namespace ve {
+namespace detail {
+
+inline constexpr float kOpaqueAlpha = 0.999f;
+
+// The trimmed box and surface-cell mask of one (macro-cell, surface) pair, computed on first use and kept for the
+// scene's lifetime: threshold changes reset them, camera moves do not.
+struct CellEntry {
+  uint8_t lo[3], hi[3];  // local cell box [lo, hi) within the macro-cell; lo >= hi on any axis: no surface
+  bool one_piece = true;  // the surface cells are one 26-connected piece (computed with EST only)
+  bool empty() const { return lo[0] >= hi[0]; }
+};
+
+struct SurfaceRuntime {
+  const ObjectTree* tree = nullptr;  // null: the organ field
+  ObjectFieldView view;
+  float threshold = 0;
+  float color[3] = {1, 1, 1};
+  float opacity = 1;
+  uint16_t object_id = 0;
+  // Lazily filled cache, indexed by the organ leaf (linear level-0 index) or the object tree's node index.
+  std::size_t slots = 0;
+  std::unique_ptr<std::atomic<uint8_t>[]> state;  // 0 unknown, 1 being written, 2 ready
+  std::unique_ptr<CellEntry[]> entries;
+  std::unique_ptr<uint64_t[]> bits;
+  // Per surface cell, which sub-cells straddle the threshold (straddling_subcells); only for macro-cells that have
+  // surface cells, so the cache grows with the surface, not with the volume.
+  std::unique_ptr<std::unique_ptr<uint64_t[]>[]> subcells;
+  // Per surface cell, the index-space gradient at its centre (3 floats), EST's representative normal; only with EST
+  // on and only for macro-cells that have surface cells.
+  std::unique_ptr<std::unique_ptr<float[]>[]> centre_gradients;
+  const ObjectFieldView* field() const { return tree ? &view : nullptr; }
+};
+
+// Four floats in one SSE register (a GCC and Clang vector extension; arithmetic is per lane, in float).
+using Float4 = float __attribute__((vector_size(16)));
+
+struct PixelState {
+  float rgb[3];
+  float alpha;
+  uint16_t done;  // surfaces already composited at this pixel
+  uint8_t terminated;
+};
+
+// One per render thread, on cache lines of its own: the counters below change with every local ray.
+struct alignas(64) Scratch {
+  std::vector<RowSpans> rows;
+  // EST bookkeeping over one macro-cell's rows (grid rows of grid_bounds(), tile columns in open_words words a row,
+  // laid out like open_bits): the pixels whose local ray hit the macro-cell, and those EST skipped.
+  std::vector<uint64_t> est_hit, est_skipped;
+  // The open bits of those rows before EST's scan, plane 0 first and then one plane per surface of the scan: a bit
+  // an EST cast cleared marks a hit, so no cast needs to record its own.
+  std::vector<uint64_t> est_open_before;
+  std::vector<uint64_t> column_hit, column_stopped;  // per tile column, for the column orders
+  // Each hole-recovery round's pixels.
+  struct PixelRef {
+    int x, y;
+    int8_t axis, side;
+  };
+  std::vector<PixelRef> est_pixels;
+  std::vector<int> row_of;  // grid row -> index into rows, -1 where the projection has no pixel
+  std::vector<RowSpans> cell_rows;  // the footprint's raster of a cell across the eye plane
+  struct Rect {
+    double x0, y0, x1, y1;
+  };
+  std::vector<Rect> critical;
+  std::vector<int> row_lo, row_hi;  // footprint hull per grid row
+  int gx0 = 0, gy0 = 0, gw = 0, gh = 0;
+  int64_t holes_detected = 0, holes_filled = 0;
+  std::vector<uint64_t> bits;  // for entries computed without being stored
+  std::vector<uint64_t> halves;
+  std::vector<float> gradients;  // for entries computed without being stored
+  // The corner gradients of recently shaded cells, direct-mapped by cell position: neighbouring pixels mostly hit
+  // the same cells, and reading a cell's 4x4x4 neighbourhood costs more than the rest of its shading.
+  struct CachedGradients {
+    int64_t key;  // cell linear index * 65536 + object, -1 empty
+    Float4 g[8];  // x, y, z and a zero: the shading's lerps then take all three components at once
+  };
+  static constexpr std::size_t kGradientCacheSize = 16 * 8 * 8;  // a slot per position modulo 16 x 8 x 8
+  std::vector<CachedGradients> gradient_cache;
+  std::vector<Ray<float>> rays;  // the current tile's pixel rays
+  std::vector<double> column_offsets;  // PixelCamera::offset_r of the tile's columns
+  PixelRect ray_rect{0, 0, 0, 0};
+  int64_t local_rays = 0, ray_packets = 0, macro_cells = 0, pixels_hit = 0;
+  // Pixels of the current tile not yet terminated; only this thread touches it.
+  int32_t tile_open = 0;
+  // The tile's pixels not yet terminated (plane 0), and per surface s those where s is not yet composited (plane
+  // 1 + s), one bit each, row by row (open_words words a row, open_plane words a plane). A pixel needs surface s
+  // where both bits are set: a macro-cell whose projection needs none of its surfaces anywhere is skipped before
+  // any footprint or local ray is made for it, and a surface no pixel there needs is dropped from it (a
+  // semi-transparent wall already composited in front, say).
+  std::vector<uint64_t> open_bits;
+  int open_words = 0;
+  std::size_t open_plane = 0;
+  int open_surfaces = 0;
+  uint32_t open_mask = 0;   // the surfaces some pixel of the tile may still need
+  bool open_dirty = false;  // a surface was composited since open_mask was last made
+};
+
+struct FrameContext {
+  PixelCamera cam;
+  Projection proj;
+  double eye_index[3];
+  double w2i[9];  // world direction -> index direction
+  float w2i_f[9];
+  // The camera's f, r and u in index space: pixel (x, y) looks along (f + a r + b u) / sqrt(1 + a^2 + b^2) for its
+  // offsets a, b (PixelCamera::offset_r, offset_u), as r, u and f are orthonormal.
+  double f_index[3], r_index[3], u_index[3];
+  int width = 0, height = 0;
+};
+
+}  // namespace detail
+
+// The frame's steps are Impl::render and render_tiles (renderer.cpp).
+struct Renderer::Impl {
+  const Volume& scan;
+  const Volume* labels;
+  const Octree& octree;
+  RenderOptions options;
+  Scene scene;
+  std::vector<detail::SurfaceRuntime> surfaces;
+  int words_per_cell = 1;
+  std::vector<detail::PixelState> pixels;
+  std::vector<detail::Scratch> scratch;
+  detail::FrameContext frame;
+  // specular * x^shininess on a fine grid of x: the highlight without a pow() per pixel.
+  static constexpr int kLut = 4096;
+  std::vector<float> specular_lut;
+
+  Impl(const Volume& s, const Volume* l, const Octree& o, const RenderOptions& opt)
+      : scan(s), labels(l), octree(o), options(opt) {}
+
+  void setup_scene(const Scene& sc, const std::string& path);
+  FrameStats render(const CameraFrame& camera, FrameImages& out);
+  template <class T, class L>
+  void render_tiles(FrameImages& out);
+  // A tile's buffers are cleared and its colours composed by the thread that renders it, not in a serial pass.
+  void clear_tile(const PixelRect& rect, FrameImages& out);
+  int64_t finish_tile(const PixelRect& rect, FrameImages& out);
+};
+
+}  // namespace ve

@@ -1,0 +1,263 @@
+// Cell-based first-hit ray casting (paper section 5) and the conventional baseline (section 6). This file holds the
+// frame's steps in order (Impl::render, render_tiles); each step of a tile's work is a header of its own, included
+// here once so that the caster compiles as one translation unit (tile_engine.h; render/README.md).
+#include "render/renderer.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <thread>
+
+#include <time.h>
+
+#include "core/interrupt.h"
+#include "render/frame_state.h"
+#include "render/tile_engine.h"
+// The tile engine's steps, in the order a tile goes through them.
+#include "render/octree_traversal.h"
+#include "render/surface_cells.h"
+#include "render/macro_cell.h"
+#include "render/open_pixels.h"
+#include "render/footprint_culling.h"
+#include "render/est_scan.h"
+#include "render/local_ray.h"
+#include "render/shading.h"
+#include "render/conventional.h"
+
+namespace ve {
+
+using detail::Engine;
+using detail::Float4;
+using detail::PixelState;
+using detail::Scratch;
+using detail::SurfaceRuntime;
+
+void Renderer::Impl::clear_tile(const PixelRect& rect, FrameImages& out) {
+  const int w = rect.x1 - rect.x0;
+  for (int y = rect.y0; y < rect.y1; ++y) {
+    const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(frame.width) + static_cast<std::size_t>(rect.x0);
+    std::memset(static_cast<void*>(&pixels[i]), 0, static_cast<std::size_t>(w) * sizeof(PixelState));
+    std::fill_n(&out.depth[i], w, std::numeric_limits<float>::infinity());
+    std::fill_n(&out.ids[i], w, FrameImages::kNoObject);
+    std::fill_n(&out.rays[i], w, uint16_t{0});
+  }
+}
+
+// Composes the tile's colours over the background; returns its pixels with a hit.
+int64_t Renderer::Impl::finish_tile(const PixelRect& rect, FrameImages& out) {
+  const auto& bg = scene.background;
+  const Float4 background{bg[0], bg[1], bg[2], 0.f}, zero{0.f, 0.f, 0.f, 0.f}, one{1.f, 1.f, 1.f, 1.f};
+  int64_t hit = 0;
+  for (int y = rect.y0; y < rect.y1; ++y)
+    for (int x = rect.x0; x < rect.x1; ++x) {
+      const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(frame.width) + static_cast<std::size_t>(x);
+      const PixelState& p = pixels[i];
+      // The three channels at once, each as clamp(rgb + (1 - alpha) background) * 255 + 0.5, truncated.
+      const Float4 rgb{p.rgb[0], p.rgb[1], p.rgb[2], 0.f};
+      Float4 v = rgb + (1 - p.alpha) * background;
+      v = v < zero ? zero : v;
+      v = v > one ? one : v;
+      v = v * 255.f + 0.5f;
+      for (int c = 0; c < 3; ++c) out.rgb[3 * i + static_cast<std::size_t>(c)] = static_cast<uint8_t>(v[c]);
+      if (out.ids[i] != FrameImages::kNoObject) ++hit;
+    }
+  return hit;
+}
+
+void Renderer::Impl::setup_scene(const Scene& sc, const std::string& path) {
+  scene = sc;
+  specular_lut.resize(kLut);
+  for (int i = 0; i < kLut; ++i)
+    specular_lut[static_cast<std::size_t>(i)] =
+        sc.light.specular * std::pow(static_cast<float>(i) / (kLut - 1), sc.light.shininess);
+  surfaces.clear();
+  surfaces.resize(sc.surfaces.size());
+  const int n = octree.macro_cell();
+  words_per_cell = (n * n * n + 63) / 64;
+  for (std::size_t i = 0; i < sc.surfaces.size(); ++i) {
+    const Surface& s = sc.surfaces[i];
+    SurfaceRuntime& r = surfaces[i];
+    r.threshold = static_cast<float>(s.threshold);
+    if (s.object != 0) {
+      r.tree = octree.object(s.object);
+      if (!r.tree)
+        throw InputError(path, "surface \"" + s.name + "\": object " + std::to_string(s.object) +
+                                   " is not in the octree (build it with --labels holding that label)");
+      if (r.tree->field.kind != FieldKind::Volume && !labels)
+        throw InputError(path, "surface \"" + s.name + "\" needs --labels");
+      r.view = make_field_view(r.tree->field);
+      // Below the floor the object's field would show voxels outside the object (see object_field.h).
+      r.threshold = std::max(r.threshold, static_cast<float>(r.tree->field.floor));
+      r.slots = r.tree->nodes.size();
+    } else {
+      r.slots = static_cast<std::size_t>(octree.levels()[0].count());
+    }
+    for (int c = 0; c < 3; ++c) r.color[c] = s.color[static_cast<std::size_t>(c)];
+    r.opacity = s.opacity;
+    r.object_id = static_cast<uint16_t>(s.object);
+    r.state.reset(new std::atomic<uint8_t>[r.slots]());
+    r.entries.reset(new detail::CellEntry[r.slots]);
+    r.bits.reset(new uint64_t[r.slots * static_cast<std::size_t>(words_per_cell)]);
+    r.subcells.reset(new std::unique_ptr<uint64_t[]>[r.slots]);
+    r.centre_gradients.reset(new std::unique_ptr<float[]>[r.slots]);
+  }
+}
+
+template <class T, class L>
+void Renderer::Impl::render_tiles(FrameImages& out) {
+  const int ts = std::max(8, options.tile_size);
+  const int tx = (frame.width + ts - 1) / ts, ty = (frame.height + ts - 1) / ts;
+  const int ntiles = tx * ty;
+  std::atomic<int> next{0};
+  int threads = options.threads > 0 ? options.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  threads = std::min(threads, ntiles);
+  if (static_cast<int>(scratch.size()) < threads) scratch.resize(static_cast<std::size_t>(threads));
+  for (Scratch& sc : scratch) {  // all of them: render() sums every thread's counters
+    sc.local_rays = sc.ray_packets = sc.macro_cells = sc.pixels_hit = 0;
+    sc.holes_detected = sc.holes_filled = 0;
+  }
+  auto work = [&](int ti) {
+    Engine<T, L> eng(*this, out);
+    Scratch& sc = scratch[static_cast<std::size_t>(ti)];
+    eng.scratch = &sc;
+    // A new frame may come with another scene's objects: forget the cached gradients.
+    sc.gradient_cache.resize(Scratch::kGradientCacheSize);
+    for (auto& e : sc.gradient_cache) e.key = -1;
+    while (true) {
+      // A signal ends the frame at the next tile: one frame of a large image takes long enough to be waited for.
+      if (interrupted()) break;
+      const int t = next.fetch_add(1);
+      if (t >= ntiles) break;
+      const PixelRect rect{(t % tx) * ts, (t / tx) * ts, std::min(frame.width, (t % tx + 1) * ts),
+                           std::min(frame.height, (t / tx + 1) * ts)};
+      auto& open = sc.tile_open;
+      open = (rect.x1 - rect.x0) * (rect.y1 - rect.y0);
+      clear_tile(rect, out);
+      switch (options.method) {
+        case Method::Cell: eng.cell_tile(rect, sc, open); break;
+        case Method::Conventional: eng.template conventional_tile<float>(rect, sc); break;
+        case Method::Reference: eng.template conventional_tile<double>(rect, sc); break;
+      }
+      sc.pixels_hit += finish_tile(rect, out);
+    }
+  };
+  if (threads <= 1) {
+    work(0);
+  } else {
+    std::vector<std::thread> pool;
+    for (int i = 0; i < threads; ++i) pool.emplace_back(work, i);
+    for (auto& th : pool) th.join();
+  }
+  check_interrupted();
+}
+
+FrameStats Renderer::Impl::render(const CameraFrame& camera, FrameImages& out) {
+  const int w = out.width, h = out.height;
+  if (w <= 0 || h <= 0) throw std::invalid_argument("render: image size must be positive");
+  const std::size_t np = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
+  out.rgb.resize(np * 3);
+  out.depth.resize(np);
+  out.ids.resize(np);
+  out.rays.resize(np);
+  pixels.resize(np);
+  auto cpu_now = [] {
+    timespec ts{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
+  };
+  const double cpu0 = cpu_now();
+  const auto t0 = std::chrono::steady_clock::now();
+
+  detail::FrameContext& f = frame;
+  f.cam = make_pixel_camera(camera, w, h);
+  f.width = w;
+  f.height = h;
+  const Grid& g = scan.grid();
+  const Vec3 e = g.world_to_index(camera.eye);
+  for (int a = 0; a < 3; ++a) f.eye_index[a] = e[a];
+  const Mat3 w2i = g.world_to_index_linear();
+  for (int i = 0; i < 9; ++i) {
+    f.w2i[i] = w2i[static_cast<std::size_t>(i)];
+    f.w2i_f[i] = static_cast<float>(f.w2i[i]);
+  }
+  for (int r = 0; r < 3; ++r) {
+    f.f_index[r] = f.u_index[r] = f.r_index[r] = 0;
+    for (int c = 0; c < 3; ++c) {
+      f.f_index[r] += f.w2i[3 * r + c] * f.cam.f[static_cast<std::size_t>(c)];
+      f.r_index[r] += f.w2i[3 * r + c] * f.cam.r[static_cast<std::size_t>(c)];
+      f.u_index[r] += f.w2i[3 * r + c] * f.cam.u[static_cast<std::size_t>(c)];
+    }
+  }
+  // index -> camera: rows r, u, f applied to (origin + A p - eye).
+  const Mat3 a = g.index_to_world_linear();
+  const Vec3* axes[3] = {&f.cam.r, &f.cam.u, &f.cam.f};
+  for (int r = 0; r < 3; ++r) {
+    const Vec3& v = *axes[r];
+    for (int c = 0; c < 3; ++c)
+      f.proj.m[3 * r + c] = v[0] * a[static_cast<std::size_t>(c)] + v[1] * a[static_cast<std::size_t>(3 + c)] + v[2] * a[static_cast<std::size_t>(6 + c)];
+    f.proj.b[r] = v[0] * (g.origin[0] - camera.eye[0]) + v[1] * (g.origin[1] - camera.eye[1]) + v[2] * (g.origin[2] - camera.eye[2]);
+  }
+  f.proj.sx_scale = 0.5 * w / (f.cam.tan_half * f.cam.aspect);
+  f.proj.sy_scale = 0.5 * h / f.cam.tan_half;
+  f.proj.width = w;
+  f.proj.height = h;
+
+  auto dispatch_labels = [&](auto scan_tag) {
+    using T = decltype(scan_tag);
+    if (!labels || labels->type() == ScalarType::UInt8) {
+      render_tiles<T, uint8_t>(out);
+    } else {
+      render_tiles<T, uint16_t>(out);
+    }
+  };
+  switch (scan.type()) {
+    case ScalarType::UInt8: dispatch_labels(uint8_t{}); break;
+    case ScalarType::Int8: dispatch_labels(int8_t{}); break;
+    case ScalarType::UInt16: dispatch_labels(uint16_t{}); break;
+    case ScalarType::Int16: dispatch_labels(int16_t{}); break;
+    case ScalarType::Float32: dispatch_labels(float{}); break;
+    default: throw std::invalid_argument("render: unsupported scan type");
+  }
+
+  FrameStats st;
+  st.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  st.cpu_ms = cpu_now() - cpu0;
+  for (const auto& sc : scratch) {
+    st.local_rays += sc.local_rays;
+    st.ray_packets += sc.ray_packets;
+    st.macro_cells_rasterized += sc.macro_cells;
+    st.holes_detected += sc.holes_detected;
+    st.holes_filled += sc.holes_filled;
+    st.pixels_hit += sc.pixels_hit;
+  }
+  st.local_rays_per_pixel = static_cast<double>(st.local_rays) / static_cast<double>(np);
+  return st;
+}
+
+Renderer::Renderer(const Volume& scan, const Volume* labels, const Octree& octree, const Scene& scene,
+                   const RenderOptions& options, const std::string& scene_path)
+    : impl_(std::make_unique<Impl>(scan, labels, octree, options)) {
+  if (scan.type() == ScalarType::Int32 || scan.type() == ScalarType::Float64)
+    throw std::invalid_argument("render: convert int32/float64 scans to float32 first");
+  if (labels && labels->type() != ScalarType::UInt8 && labels->type() != ScalarType::UInt16)
+    throw std::invalid_argument("render: labels must be uint8 or uint16");
+  impl_->setup_scene(scene, scene_path);
+}
+
+Renderer::~Renderer() = default;
+void Renderer::set_scene(const Scene& scene, const std::string& path) { impl_->setup_scene(scene, path); }
+const RenderOptions& Renderer::options() const { return impl_->options; }
+void Renderer::set_options(const RenderOptions& o) {
+  // The cached sub-cell masks and centre gradients are only made when a sub-cell footprint or EST is on: a change
+  // there empties the caches.
+  const bool refill = o.footprint != impl_->options.footprint ||
+                      o.footprint_subcells != impl_->options.footprint_subcells || o.est != impl_->options.est;
+  impl_->options = o;
+  if (refill) impl_->setup_scene(impl_->scene, "scene");
+}
+FrameStats Renderer::render(const CameraFrame& camera, FrameImages& out) { return impl_->render(camera, out); }
+
+}  // namespace ve

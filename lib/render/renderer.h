@@ -1,0 +1,98 @@
+// Cell-based first-hit ray casting (paper section 5) and the conventional first-hit ray caster it is compared
+// with (section 6), rendering several iso-surfaces, each on its object's field with its own threshold.
+#pragma once
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "path/camera.h"
+#include "render/intersection.h"
+#include "octree/octree.h"
+#include "render/scene.h"
+#include "core/volume.h"
+
+namespace ve {
+
+enum class Method {
+  Cell,          // the paper's algorithm: octree, trimmed macro-cells, rasterized projections, local rays
+  Conventional,  // each pixel's ray from the eye through the whole volume, cell by cell, no octree
+  Reference,     // conventional traversal, exact intersection in double precision: the accuracy ground truth
+};
+
+struct RenderOptions {
+  Method method = Method::Cell;
+  Intersection intersection = Intersection::Exact;
+  int threads = 0;       // 0: all hardware threads
+  int tile_size = 64;    // pixels; tiles are the unit of parallel work (64: 4 % faster than 32 with 2 threads)
+  bool depth_any = false;  // depth of the first hit of any surface rather than of the first opaque one
+  bool footprint = true;   // rasterize only the projections of surface cells (exact; our addition)
+  int footprint_subcells = 4;  // 1, 2 or 4: the footprint from cells, half-cells or quarter-cells that straddle
+  // The footprint costs work per surface cell, a local ray per pixel: in a macro-cell whose open (not yet opaque)
+  // pixels number fewer than these per surface cell, the footprint is made from whole cells, or not at all. 0 and 0:
+  // always the footprint of footprint_subcells.
+  double footprint_min_pixels_per_cell = 4;
+  double subcell_min_pixels_per_cell = 16;
+  bool est = false;        // early scan line termination (section 5.2)
+  bool hole_fill = false;  // recover pixels EST left wrongly blank
+  bool est_after_hit = true;  // a line stops only at a blank after a hit (false: the paper's first blank)
+  // No EST in macro-cells whose projection (within the tile) has fewer pixels than this per surface cell: a line can
+  // only save the pixels beyond its stop, while the set-up costs a normal and a screen-space test per surface cell,
+  // so far away, where a cell covers a pixel or two, it costs more than the rays it could save.
+  double est_min_pixels_per_cell = 4;
+  // Local rays eight at a time through the same cells (packet_walk.h), or one at a time as the paper casts them:
+  // EST saves lanes of packets but whole rays of single casts, so its gain is measured with both.
+  bool packets = true;
+};
+
+// Per-frame outputs, allocated once per sequence and reused.
+struct FrameImages {
+  int width = 0, height = 0;
+  std::vector<uint8_t> rgb;     // 8-bit sRGB-ish colour, row 0 at the top
+  std::vector<float> depth;     // mm along the ray to the first opaque hit, +inf where none
+  std::vector<uint16_t> ids;    // object of the first hit of any surface; kNoObject where nothing is hit
+  std::vector<uint16_t> rays;   // local rays cast per pixel (the paper's figure 6)
+  static constexpr uint16_t kNoObject = 65535;
+};
+
+struct FrameStats {
+  double time_ms = 0;
+  double cpu_ms = 0;  // CPU time of all render threads: steadier than time_ms on a shared machine
+  int64_t local_rays = 0;
+  double local_rays_per_pixel = 0;
+  // Packets of up to eight local rays traced together; rays cast one at a time (RenderOptions::packets off, the
+  // conventional method, artificial fields) count none. A packet costs about the same with one lane busy as with
+  // eight, so a speed-up that saves lanes without saving packets saves little.
+  int64_t ray_packets = 0;
+  int64_t macro_cells_rasterized = 0;
+  int64_t pixels_hit = 0;
+  // EST's hole recovery: skipped pixels that still needed a surface and were cast again (next to a hit of their
+  // macro-cell), and those of them that hit.
+  int64_t holes_detected = 0, holes_filled = 0;
+};
+
+class Renderer {
+ public:
+  // `labels` may be null when the scene shows the organ field only. The octree supplies each object's field
+  // definition; it must have been built from this scan and these labels (Octree::check_matches).
+  // Throws InputError naming `scene_path` when a surface names an object the octree does not have.
+  Renderer(const Volume& scan, const Volume* labels, const Octree& octree, const Scene& scene,
+           const RenderOptions& options, const std::string& scene_path = "scene");
+  ~Renderer();
+  Renderer(const Renderer&) = delete;
+  Renderer& operator=(const Renderer&) = delete;
+
+  // A new scene (e.g. changed thresholds) with the same volume and octree: no rebuild, caches are reset.
+  void set_scene(const Scene& scene, const std::string& scene_path = "scene");
+  const RenderOptions& options() const;
+  void set_options(const RenderOptions& options);
+
+  FrameStats render(const CameraFrame& camera, FrameImages& out);
+
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace ve
