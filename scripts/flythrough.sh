@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
-# The whole pipeline on a chest CT: segment the background objects, build the octree, make a camera path through
-# the trachea, render the fly-through, write a contact sheet and, where ffmpeg is installed, a video.
+# A fly-through of any chest CT, with no per-scan code: the airway found and segmented, a camera path down it, the
+# background objects, the octree, the render, a contact sheet and a video (ffmpeg).
 #
-#   scripts/flythrough.sh [--demo] [--build DIR] [--output DIR] [--frames N] [--size WxH] [--threads T]
+#   scripts/flythrough.sh --ct SCAN [--to carina|left|right|end|X,Y,Z] [--return] [--frames N] [--size WxH]
+#                         [--output DIR] [--build DIR] [--threads T] [--demo]
 #
-# --demo: a short sequence (24 frames of 384x384), what `make demo` runs. Outputs in --output (default out/flythrough):
-#   aorta.nrrd, blood-pool.nrrd, scene-labels.nrrd (+ .json names), scene.veoct, path.json, both.json (the scene),
-#   frames/frame_NNNN.png, rays/rays_NNNN.png, stats.json, contact-sheet.png, flythrough.mp4 (with ffmpeg).
+# SCAN: a volume file (NIfTI, NRRD, MetaImage) or a DICOM series folder. --demo: the bundled chest-cta, 24 frames of
+# 384x384 (what `make demo` runs). Outputs in --output (default out/flythrough): airway.nrrd and airway.json (the
+# landmarks), path.json, scene-labels.nrrd, scene.veoct, both.json (the scene), frames/frame_NNNN.png,
+# rays/rays_NNNN.png, stats.json, contact-sheet.png, flythrough.mp4. Exit 1 when the scan shows no airway.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 build=$here/build
@@ -14,31 +16,39 @@ out=$here/out/flythrough
 frames=100
 size=512x512
 threads=0
-ct=$here/testdata/chest-cta/ct.nii.gz
+ct=
+to=carina
+back=()
 while [[ $# -gt 0 ]]; do
   case $1 in
-    --demo) frames=24; size=384x384 ;;
+    --demo) frames=24; size=384x384; ct=${ct:-$here/testdata/chest-cta/ct.nii.gz} ;;
+    --ct) ct=$2; shift ;;
+    --to) to=$2; shift ;;
+    --return) back=(--return) ;;
     --build) build=$(cd "$2" && pwd); shift ;;
     --output) out=$2; shift ;;
     --frames) frames=$2; shift ;;
     --size) size=$2; shift ;;
     --threads) threads=$2; shift ;;
-    -h|--help) sed -n '2,10p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
     *) echo "flythrough.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
   shift
 done
+[[ -n $ct ]] || { echo "flythrough.sh: give --ct SCAN (or --demo)" >&2; exit 2; }
+[[ -e $ct ]] || { echo "flythrough.sh: $ct: no such file or folder" >&2; exit 1; }
 bin=$build/bin
-data=$here/testdata/chest-cta
 mkdir -p "$out"
 step() { printf '== %s\n' "$*" >&2; }
 t0=$(date +%s.%N)
 
-step "segment, build the octree, make the camera path (scripts/prepare-scene.sh)"
-"$here/scripts/prepare-scene.sh" chest-cta "$out" "$frames" "$build"
+step "airway, camera path, background objects, octree (scripts/prepare-scene.sh)"
+"$here/scripts/prepare-scene.sh" "$ct" "$out" "$frames" "$build" --to "$to" "${back[@]}"
+scan=$(ls -d "$out"/ct* | head -1)
 
 step "render $frames frames of $size"
-"$bin/verender" --volume "$ct" --labels "$out/scene-labels.nrrd" --octree "$out/scene.veoct" --scene "$out/both.json" \
+rm -rf "$out/frames" "$out/rays"
+"$bin/verender" --volume "$scan" --labels "$out/scene-labels.nrrd" --octree "$out/scene.veoct" --scene "$out/both.json" \
   --camera "$out/path.json" --size "$size" --threads "$threads" --output "$out/frames/frame_%04d.png" \
   --rays "$out/rays/rays_%04d.png" --stats "$out/stats.json"
 
@@ -55,12 +65,16 @@ if command -v ffmpeg >/dev/null 2>&1; then
   step "video"
   ffmpeg -loglevel error -y -framerate 12 -i "$out/frames/frame_%04d.png" -pix_fmt yuv420p "$out/.flythrough.tmp.mp4"
   mv "$out/.flythrough.tmp.mp4" "$out/flythrough.mp4"
+else
+  echo "flythrough.sh: ffmpeg is not installed (make deps installs it): no video" >&2
 fi
 t1=$(date +%s.%N)
-/usr/bin/env python3 - "$out/stats.json" "$t0" "$t1" <<'PY'
+python3 - "$out/stats.json" "$out/airway.json" "$t0" "$t1" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))["summary"]
-print("flythrough: %d frames, median %.1f ms a frame (render only), %.2f local rays per pixel, %.1f s in all" % (
-    s["frames"], s["time_ms"]["median"], s["local_rays_per_pixel"]["mean"], float(sys.argv[3]) - float(sys.argv[2])))
+a = json.load(open(sys.argv[2]))
+print("flythrough: airway %.1f ml at threshold %g%s; %d frames, median %.1f ms a frame (render only), %.2f local rays "
+      "per pixel, %.1f s in all" % (a["volume_ml"], a["threshold"], "" if a["carina"] else " (no carina in the scan)",
+      s["frames"], s["time_ms"]["median"], s["local_rays_per_pixel"]["mean"], float(sys.argv[4]) - float(sys.argv[3])))
 PY
 echo "outputs in $out"

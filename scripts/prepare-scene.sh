@@ -1,56 +1,80 @@
 #!/usr/bin/env bash
-# Segments a bundled scan's background objects, builds the octree, makes the camera path and writes the three scenes
-# of the paper's table 1 (surface only, background objects only, surface semi-transparent over the background).
+# Everything a fly-through needs from one chest CT, with no per-scan coordinates: the airway (vesegment airway), a
+# camera path down it (vepath --airway), the background objects (a segmentation given, or competitive threshold
+# growing of the three biggest objects, paper section 4), the octree, and the three scenes of the paper's table 1
+# (surface only, background objects only, surface semi-transparent over the background).
 #
-#   scripts/prepare-scene.sh chest-cta|lidc OUTDIR [FRAMES] [BUILD]
+#   scripts/prepare-scene.sh SCAN OUTDIR [FRAMES] [BUILD] [--to carina|left|right|end|X,Y,Z] [--return]
 #
-# chest-cta: aorta by watershed-from-markers (testdata/chest-cta/aorta-markers-hand.json), heart and pulmonary arteries by
-#   competitive threshold growing from one seed, the airway wall at -500 HU, the path from vepath along the trachea.
-# lidc: the three biggest objects grown from 160 down to 110 (contrast vessels and bone in this windowed scan), the
-#   wall at 20, the path from the peers' endoscopic camera moved 10 mm along its view (the trachea is a clean tube for
-#   only about 30 mm in this scan).
-# Outputs in OUTDIR: ct (a link), scene-labels.nrrd, scene.veoct, path.json, surface.json, background.json, both.json.
+# SCAN is a volume file or DICOM folder; `chest-cta` and `lidc` name the bundled scans. Thresholds follow the scan's
+# values: Hounsfield units (the wall at -500, objects grown from 300 down to 150), or a display-windowed scan (air at
+# its lowest value) with the same levels as fractions of its range. --to defaults to carina, and to the deepest
+# branch end where the scan shows no carina.
+# Outputs in OUTDIR: ct (a link), airway.nrrd and airway.json, path.json, scene-labels.nrrd, scene.veoct,
+# surface.json, background.json, both.json.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
-data=${1:?data set: chest-cta or lidc}
-out=${2:?output folder}
-frames=${3:-100}
-build=${4:-$here/build}
+positional=()
+to=carina
+back=()
+while [[ $# -gt 0 ]]; do
+  case $1 in
+    --to) to=$2; shift ;;
+    --return) back=(--return) ;;
+    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
+    *) positional+=("$1") ;;
+  esac
+  shift
+done
+scan=${positional[0]:?scan: a volume, a DICOM folder, chest-cta or lidc}
+out=${positional[1]:?output folder}
+frames=${positional[2]:-100}
+build=${positional[3]:-$here/build}
 bin=$build/bin
-mkdir -p "$out"
-case $data in
-  chest-cta)
-    ct=$here/testdata/chest-cta/ct.nii.gz
-    "$bin/vesegment" markers --input "$ct" --markers "$here/testdata/chest-cta/aorta-markers-hand.json" --keep 1 \
-      --output "$out/aorta.nrrd" --report "$out/aorta-report.json"
-    "$bin/vesegment" grow --input "$ct" --start 300 --stop 150 --step 10 --seeds "$here/testdata/chest-cta/blood-pool-seed.json" \
-      --output "$out/blood-pool.nrrd" --report "$out/blood-pool-report.json"
-    "$bin/vesegment" merge "$out/aorta.nrrd:1" "$out/blood-pool.nrrd:1" --names aorta,blood-pool --output "$out/scene-labels.nrrd"
-    "$bin/vepath" --lumen-from-ct "$ct" --air-below -900 --coordinates index --from 46.4,58.8,162 --to 44.4,73.2,123 \
-      --frames "$frames" --output "$out/path.json"
-    wall=-500; objects="1:150:0.85,0.12,0.1 2:150:0.2,0.35,0.9"
-    ;;
-  lidc)
-    ct=$here/testdata/lidc-chest/ct.nrrd
-    "$bin/vesegment" grow --input "$ct" --start 160 --stop 110 --step 10 --objects 3 --output "$out/scene-labels.nrrd" \
-      --report "$out/grow-report.json"
-    python3 "$here/scripts/peer_camera.py" "$here/scripts/cameras/lidc-endo.json" 1.40625,1.40625,2.5 "$out/path.json" \
-      "$frames" 10
-    wall=20; objects="1:120:0.85,0.12,0.1 2:120:0.2,0.35,0.9 3:120:0.9,0.8,0.3"
-    ;;
-  *) echo "prepare-scene.sh: unknown data set $data" >&2; exit 2 ;;
+case $scan in
+  chest-cta) scan=$here/testdata/chest-cta/ct.nii.gz ;;
+  lidc) scan=$here/testdata/lidc-chest/ct.nrrd ;;
 esac
-ln -sf "$ct" "$out/ct${ct##*/ct}"
-"$bin/vebuild-octree" --volume "$ct" --labels "$out/scene-labels.nrrd" --macro-cell 4 --output "$out/scene.veoct" \
-  --report "$out/octree-report.json"
-python3 - "$out" "$wall" $objects <<'PY'
+mkdir -p "$out"
+
+"$bin/vesegment" airway --input "$scan" --output "$out/airway.nrrd" --report "$out/airway.json"
+if ! "$bin/vepath" --airway "$out/airway.nrrd" --to "$to" "${back[@]}" --frames "$frames" --output "$out/path.json" \
+     2>"$out/.vepath.err"; then
+  if [[ $to == carina || $to == left || $to == right ]] && grep -q "no carina" "$out/.vepath.err"; then
+    echo "prepare-scene.sh: $(cat "$out/.vepath.err"); flying to the deepest branch end instead" >&2
+    "$bin/vepath" --airway "$out/airway.nrrd" --to end "${back[@]}" --frames "$frames" --output "$out/path.json"
+  else
+    cat "$out/.vepath.err" >&2
+    exit 1
+  fi
+fi
+rm -f "$out/.vepath.err"
+
+# Levels in the scan's own units.
+read -r wall start stop object < <(python3 - "$out/airway.json" <<'PY'
 import json, sys
-out, wall = sys.argv[1], float(sys.argv[2])
-objs = []
-for spec in sys.argv[3:]:
-    label, thr, col = spec.split(":")
-    objs.append({"name": "object " + label, "object": int(label), "threshold": float(thr),
-                 "color": [float(c) for c in col.split(",")], "opacity": 1.0})
+r = json.load(open(sys.argv[1]))
+if r["hounsfield"]:
+    print(-500, 300, 150, 150)
+else:
+    lo, hi = r["value_range"]
+    f = lambda t: round(lo + t * (hi - lo), 3)
+    print(f(0.08), f(0.63), f(0.43), f(0.47))
+PY
+)
+step=$(python3 -c "print(round(($start - $stop) / 15, 3))")
+"$bin/vesegment" grow --input "$scan" --start "$start" --stop "$stop" --step "$step" --objects 3 \
+  --output "$out/scene-labels.nrrd" --report "$out/grow-report.json"
+name=$(basename "$scan")
+ln -sfn "$(cd "$(dirname "$scan")" && pwd)/$name" "$out/ct$( [[ -d $scan ]] && echo "" || echo ".${name#*.}")"
+"$bin/vebuild-octree" --volume "$scan" --labels "$out/scene-labels.nrrd" --macro-cell 4 --output "$out/scene.veoct" \
+  --report "$out/octree-report.json"
+python3 - "$out" "$wall" "$object" <<'PY'
+import json, sys
+out, wall, level = sys.argv[1], float(sys.argv[2]), float(sys.argv[3])
+colours = [[0.85, 0.12, 0.1], [0.2, 0.35, 0.9], [0.9, 0.8, 0.3]]
+objs = [{"name": "object %d" % k, "object": k, "threshold": level, "color": colours[k - 1], "opacity": 1.0}
+        for k in (1, 2, 3)]
 surface = {"name": "airway wall", "object": 0, "threshold": wall, "color": [1.0, 0.85, 0.75]}
 def write(name, surfaces):
     json.dump({"surfaces": surfaces, "background": [0, 0, 0]}, open("%s/%s.json" % (out, name), "w"), indent=1)
@@ -58,4 +82,4 @@ write("surface", [dict(surface, opacity=1.0)])
 write("background", objs)
 write("both", [dict(surface, opacity=0.35)] + objs)
 PY
-echo "prepared $data in $out" >&2
+echo "prepared $scan in $out" >&2

@@ -374,6 +374,7 @@ int main(int argc, char** argv) {
   fd->add_option("--output", fa.output, "lift: full volume; sdf: float sub-volume on the scan's lattice")->required();
   fd->add_option("--report", fa.report, "JSON report (the threshold conventions)");
 
+  const auto airway = add_airway_commands(app);
   const auto evaluation = add_evaluation_commands(app);
 
   return ve::run_tool(app, argc, argv, [&] {
@@ -382,6 +383,7 @@ int main(int argc, char** argv) {
     if (mk->parsed()) run_markers(ma);
     if (mg->parsed()) run_merge(ra);
     if (fd->parsed()) run_field(fa);
+    airway();
     evaluation();
   });
 }

@@ -122,5 +122,7 @@ struct Phases {
 
 // synth, sweep and dice: evaluation subcommands for the tests and the stability study (evaluation.cpp).
 std::function<void()> add_evaluation_commands(CLI::App& app);
+// airway: the airway tree without a seed (airway.cpp).
+std::function<void()> add_airway_commands(CLI::App& app);
 
 }  // namespace vesegment

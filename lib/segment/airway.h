@@ -1,0 +1,65 @@
+// The airway tree of a chest CT, found and segmented without a seed: the trachea is found in the axial slices as a
+// compact air region of tracheal size near the left-right middle, followed over several slices; the tree is grown
+// from it in waves with per-branch leak control (a front that suddenly widens has left the airway), at thresholds
+// raised step by step until the volume jumps (the explosion control compared in EXACT'09). Works on Hounsfield
+// scans and on display-windowed ones (air, lung and fat all at the lowest value), where only the geometry of the
+// fronts separates the airway from the lung.
+#pragma once
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/volume.h"
+
+namespace ve {
+
+struct AirwayOptions {
+  // A point in the trachea (continuous voxel index); unset: found automatically.
+  std::optional<Vec3> seed_index;
+  // A front wider than this many times its branch's recent width has left the airway.
+  double leak_factor = 2.5;
+  // No airway front is wider than this (mm^2; the trachea's cross-section is at most about 700 mm^2).
+  double max_front_mm2 = 2500;
+  // The sweep stops at the first threshold where more branches leak than at the one before, or where the volume
+  // grows by more than this factor in one step (a leak the fronts did not catch): the threshold before it is used.
+  double explosion_factor = 2.0;
+};
+
+// One threshold of the sweep.
+struct AirwayStep {
+  double threshold = 0;
+  int64_t voxels = 0;
+  int leaks = 0;  // branches stopped by the leak control at this threshold
+};
+
+struct AirwayTree {
+  // World LPS mm. The trachea's top is where the lumen leaves the scan or the larynx begins; the carina is the
+  // centre of the last front before the trachea splits into the main bronchi.
+  Vec3 trachea_top{};
+  std::optional<Vec3> carina, left_main_bronchus, right_main_bronchus;
+  std::vector<Vec3> branch_ends;  // the last front of each branch that ended inside the airway
+};
+
+struct AirwaySegmentation {
+  std::vector<uint8_t> lumen;  // 0/1 on the scan's grid
+  double threshold = 0;        // air is value < threshold (Hounsfield) or <= threshold (windowed)
+  bool hounsfield = true;
+  bool leak_stopped = false;  // a branch was stopped by the leak control, or the sweep by an explosion
+  int64_t voxels = 0;
+  double volume_ml = 0;
+  AirwayTree tree;
+  std::vector<AirwayStep> sweep;
+  std::vector<std::string> warnings;
+};
+
+// Throws InputError("", "no trachea found in FILE: ...") when no slice run looks like a trachea, and
+// InputError(file, ...) for a seed outside the grid or not in air.
+AirwaySegmentation segment_airway(const Volume& ct, const AirwayOptions& options, const std::string& file);
+
+// The landmarks of a lumen mask that is already an airway (from segment_airway or elsewhere): its topmost axial
+// cross-section is taken as the trachea, and the branches are followed from there. Throws InputError(file, ...)
+// for an empty mask.
+AirwayTree airway_tree(const std::vector<uint8_t>& lumen, const Grid& grid, const std::string& file);
+
+}  // namespace ve
