@@ -69,7 +69,17 @@ std::vector<ve::Vec3> airway_points(const std::string& file, const std::string& 
   }
   ve::CenterlineOptions co;
   co.smooth_mm = smooth_mm;
-  const ve::Centerline line = ve::lumen_centerline(lumen, g, g.world_to_index(tree.trachea_top), target, co, file);
+  const ve::Vec3 top = g.world_to_index(tree.trachea_top);
+  // Into a main bronchus, the path runs down the trachea's centre to the carina first and turns there, as a
+  // bronchoscope does, rather than cutting the corner towards the bronchus.
+  const bool via_carina = (to == "left" || to == "right") && tree.carina;
+  ve::Centerline line = ve::lumen_centerline(lumen, g, top, via_carina ? g.world_to_index(*tree.carina) : target, co, file);
+  if (via_carina) {
+    const ve::Centerline leg = ve::lumen_centerline(lumen, g, g.world_to_index(*tree.carina), target, co, file);
+    line.keyframes.insert(line.keyframes.end(), leg.keyframes.begin() + 1, leg.keyframes.end());
+    line.voxel_path.insert(line.voxel_path.end(), leg.voxel_path.begin() + 1, leg.voxel_path.end());
+    line.min_wall_mm = std::min(line.min_wall_mm, leg.min_wall_mm);
+  }
   std::printf("vepath: airway of %lld voxels; from the trachea's top (%.1f, %.1f, %.1f) to %s, through %zu voxels, at "
               "least %.2f mm from the wall\n",
               static_cast<long long>(line.lumen_voxels), tree.trachea_top[0], tree.trachea_top[1], tree.trachea_top[2],

@@ -510,7 +510,8 @@ Vec3 world_of(const Grid& g, int64_t v) {
 
 // The landmarks from a grown tree whose seed is the trachea's top (wave 0): the first split of significant pieces
 // is the carina, its two largest children the main bronchi (left: the one further to the patient's left, +x in LPS).
-AirwayTree landmarks(const Grid& g, const Growth& gr) {
+template <class InLumen>
+AirwayTree landmarks(const Grid& g, const Growth& gr, InLumen&& lumen_of) {
   AirwayTree t;
   const Branch& root = gr.branches[0];
   t.trachea_top = root.representatives.empty() ? world_of(g, gr.voxels.front()) : world_of(g, root.representatives.front());
@@ -527,18 +528,30 @@ AirwayTree landmarks(const Grid& g, const Growth& gr) {
         const auto& C = gr.branches[static_cast<std::size_t>(c)].sizes;
         return std::accumulate(A.begin(), A.end(), int64_t{0}) > std::accumulate(C.begin(), C.end(), int64_t{0});
       });
+      const Vec3 split = world_of(g, br.representatives.back());
       Vec3 p[2];
       for (int k = 0; k < 2; ++k) {
+        // A point well inside the bronchus: its front 20 mm from the split, or half way along it where it parts
+        // again sooner. In millimetres, not waves, so that the point does not move with the grid's orientation.
         const Branch& child = gr.branches[static_cast<std::size_t>(kids[static_cast<std::size_t>(k)])];
-        // A point well inside the bronchus: half way along its own waves, at most about 20 voxels in.
-        const std::size_t at = std::min<std::size_t>(child.representatives.size() / 2, 20);
-        p[k] = world_of(g, child.representatives[at]);
+        std::vector<double> along;
+        for (int64_t v : child.representatives) {
+          const Vec3 w = world_of(g, v);
+          along.push_back(std::hypot(w[0] - split[0], w[1] - split[1], w[2] - split[2]));
+        }
+        const double reach = std::min(20.0, 0.5 * *std::max_element(along.begin(), along.end()));
+        std::size_t at = 0;
+        while (at + 1 < along.size() && along[at] < reach) ++at;
+        // The front's centroid (sub-voxel), unless it falls outside the lumen, as on a curved front it may.
+        const Vec3& c = child.centroids[at];
+        const int64_t ci = g.linear_index(std::llround(c[0]), std::llround(c[1]), std::llround(c[2]));
+        p[k] = lumen_of(ci) ? g.index_to_world(c) : world_of(g, child.representatives[at]);
       }
       // The main bronchi part left and right (world x in LPS) more than front and back, by a centimetre at least;
       // any other split (a front broken by a leak stopped on one side) is passed through.
       const double dx = std::abs(p[0][0] - p[1][0]), dy = std::abs(p[0][1] - p[1][1]);
       if (dx >= 10.0 && dx > dy) {
-        t.carina = world_of(g, br.representatives.back());
+        t.carina = split;
         const bool first_left = p[0][0] > p[1][0];
         t.left_main_bronchus = first_left ? p[0] : p[1];
         t.right_main_bronchus = first_left ? p[1] : p[0];
@@ -736,7 +749,7 @@ AirwayTree airway_tree(const std::vector<uint8_t>& lumen, const Grid& g, const s
     std::vector<int32_t> order_of(static_cast<std::size_t>(g.voxel_count()), -1);
     const Growth gr = grow_tree(g, seed, [&](int64_t v) { return lumen[static_cast<std::size_t>(v)] != 0; }, AirwayOptions{},
                                 false, order_of);
-    return landmarks(g, gr);
+    return landmarks(g, gr, [&](int64_t v) { return lumen[static_cast<std::size_t>(v)] != 0; });
   }
   throw InputError(file, "the airway mask is empty");
 }
