@@ -63,7 +63,9 @@ else:
 PY
 )
 step=$(python3 -c "print(round(($start - $stop) / 15, 3))")
-"$bin/vesegment" grow --input "$scan" --start "$start" --stop "$stop" --step "$step" --objects 3 \
+# 26-connected, so that an object takes every voxel above its level that a cell shares with it: its label then
+# ends where the scan is below the threshold, and its surface is the scan's own iso-surface, not the mask's.
+"$bin/vesegment" grow --input "$scan" --start "$start" --stop "$stop" --step "$step" --objects 3 --connectivity 26 \
   --output "$out/scene-labels.nrrd" --report "$out/grow-report.json"
 name=$(basename "$scan")
 ln -sfn "$(cd "$(dirname "$scan")" && pwd)/$name" "$out/ct$( [[ -d $scan ]] && echo "" || echo ".${name#*.}")"
@@ -72,9 +74,20 @@ ln -sfn "$(cd "$(dirname "$scan")" && pwd)/$name" "$out/ct$( [[ -d $scan ]] && e
 python3 - "$out" "$wall" "$object" <<'PY'
 import json, sys
 out, wall, level = sys.argv[1], float(sys.argv[2]), float(sys.argv[3])
+airway = json.load(open(out + "/airway.json"))
+grown = json.load(open(out + "/grow-report.json"))["objects"]
+# Bone competes in the growing (so that the blood pool does not swallow the spine and ribs) but is not shown. On a
+# Hounsfield scan contrast-filled blood is homogeneous (chest-cta: median 450, 90th percentile 586 HU) while bone
+# mixes marrow with cortex (median 290-306, 90th percentile 613-691 HU): an object whose 90th percentile lies 200 HU
+# or more above its median is bone.
 colours = [[0.85, 0.12, 0.1], [0.2, 0.35, 0.9], [0.9, 0.8, 0.3]]
-objs = [{"name": "object %d" % k, "object": k, "threshold": level, "color": colours[k - 1], "opacity": 1.0}
-        for k in (1, 2, 3)]
+objs = []
+for ob in grown:
+    bone = airway["hounsfield"] and ob.get("value_p90", 0) - ob.get("value_median", 0) >= 200
+    if bone or not ob.get("voxels"):
+        continue
+    objs.append({"name": "object %d" % ob["label"], "object": ob["label"], "threshold": level,
+                 "color": colours[len(objs) % len(colours)], "opacity": 1.0})
 surface = {"name": "airway wall", "object": 0, "threshold": wall, "color": [1.0, 0.85, 0.75]}
 def write(name, surfaces):
     json.dump({"surfaces": surfaces, "background": [0, 0, 0]}, open("%s/%s.json" % (out, name), "w"), indent=1)

@@ -174,6 +174,20 @@ int main(int argc, char** argv) {
     stats["packets"] = opt.packets;
     stats["frames"] = nlohmann::json::array();
     std::vector<double> times, cpu, rays, packet_counts, cells, hits;
+    // Per surface: its pixels, and for a masked object those whose crossing its label boundary made.
+    auto surface_json = [&](const ve::FrameStats& st) {
+      nlohmann::json list = nlohmann::json::array();
+      for (std::size_t i = 0; i < scene.surfaces.size(); ++i) {
+        const int64_t n = st.surface_pixels[i], m = st.mask_boundary_pixels[i];
+        list.push_back({{"name", scene.surfaces[i].name},
+                        {"object", scene.surfaces[i].object},
+                        {"pixels", n},
+                        {"mask_boundary_pixels", m},
+                        {"mask_boundary_fraction", n > 0 ? static_cast<double>(m) / static_cast<double>(n) : 0.0}});
+      }
+      return list;
+    };
+    std::vector<int64_t> total_pixels(scene.surfaces.size(), 0), total_boundary(scene.surfaces.size(), 0);
     auto write_stats = [&](bool interrupted) {
       if (stats_path.empty()) return;
       stats["summary"] = {{"frames", times.size()},
@@ -183,6 +197,16 @@ int main(int argc, char** argv) {
                           {"ray_packets", to_json(summarize(packet_counts))},
                           {"macro_cells_rasterized", to_json(summarize(cells))},
                           {"pixels_hit", to_json(summarize(hits))}};
+      nlohmann::json per_surface = nlohmann::json::array();
+      for (std::size_t i = 0; i < scene.surfaces.size(); ++i)
+        per_surface.push_back(
+            {{"name", scene.surfaces[i].name},
+             {"object", scene.surfaces[i].object},
+             {"pixels", total_pixels[i]},
+             {"mask_boundary_pixels", total_boundary[i]},
+             {"mask_boundary_fraction",
+              total_pixels[i] > 0 ? static_cast<double>(total_boundary[i]) / static_cast<double>(total_pixels[i]) : 0.0}});
+      stats["summary"]["surfaces"] = per_surface;
       stats["interrupted"] = interrupted;
       ve::write_file_atomically(stats_path, stats.dump(1) + "\n");
     };
@@ -213,13 +237,18 @@ int main(int argc, char** argv) {
                                    {"macro_cells_rasterized", st.macro_cells_rasterized},
                                    {"pixels_hit", st.pixels_hit},
                                    {"holes_detected", st.holes_detected},
-                                   {"holes_filled", st.holes_filled}});
+                                   {"holes_filled", st.holes_filled},
+                                   {"surfaces", surface_json(st)}});
         times.push_back(st.time_ms);
         cpu.push_back(st.cpu_ms);
         rays.push_back(st.local_rays_per_pixel);
         packet_counts.push_back(static_cast<double>(st.ray_packets));
         cells.push_back(static_cast<double>(st.macro_cells_rasterized));
         hits.push_back(static_cast<double>(st.pixels_hit));
+        for (std::size_t i = 0; i < scene.surfaces.size(); ++i) {
+          total_pixels[i] += st.surface_pixels[i];
+          total_boundary[i] += st.mask_boundary_pixels[i];
+        }
         write_stats(false);
         progress.update(++done);
       }

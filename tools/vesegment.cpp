@@ -23,6 +23,29 @@ struct GrowArgs {
   int connectivity = 6;
 };
 
+// The median and 90th percentile of the scan over one label, from a histogram of 4096 bins over the scan's range:
+// what tells bone (cortex far above 600 HU) from contrast-filled blood in the report.
+std::pair<double, double> value_percentiles(const ve::Volume& ct, const std::vector<uint16_t>& labels, uint32_t label) {
+  const auto [lo, hi] = ct.value_range();
+  constexpr int kBins = 4096;
+  const double width = hi > lo ? (hi - lo) / kBins : 1.0;
+  std::vector<int64_t> hist(kBins, 0);
+  int64_t n = 0;
+  for (std::size_t v = 0; v < labels.size(); ++v)
+    if (labels[v] == label) {
+      ++hist[static_cast<std::size_t>(std::clamp(static_cast<int>((ct.value(static_cast<int64_t>(v)) - lo) / width), 0, kBins - 1))];
+      ++n;
+    }
+  auto at = [&](double q) {
+    int64_t sum = 0;
+    for (int b = 0; b < kBins; ++b)
+      if ((sum += hist[static_cast<std::size_t>(b)]) >= static_cast<int64_t>(std::ceil(q * static_cast<double>(n))))
+        return lo + (b + 0.5) * width;
+    return hi;
+  };
+  return n ? std::pair{at(0.5), at(0.9)} : std::pair{0.0, 0.0};
+}
+
 void run_grow(const GrowArgs& a) {
   ve::RunClock clock;
   check_outputs({a.output, a.report}, {a.input, a.seeds});
@@ -66,6 +89,9 @@ void run_grow(const GrowArgs& a) {
     for (const auto& s : stats)
       if (s.label == ob.label) j = ve::label_json(s, ct.grid());
     if (j.is_null()) j = {{"label", ob.label}, {"voxels", 0}};
+    const auto [p50, p90] = value_percentiles(ct, r.labels, ob.label);
+    j["value_median"] = p50;
+    j["value_p90"] = p90;
     j["start_voxels"] = ob.start_voxels;
     j["last_growth_threshold"] = ob.last_growth;
     // Why it stopped: still growing at --stop, or it met another object, or no voxel above the levels was left

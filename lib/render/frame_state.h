@@ -87,6 +87,7 @@ struct alignas(64) Scratch {
   std::vector<int> row_lo, row_hi;  // footprint hull per grid row
   int gx0 = 0, gy0 = 0, gw = 0, gh = 0;
   int64_t holes_detected = 0, holes_filled = 0;
+  int64_t surface_pixels[Scene::kMaxSurfaces] = {}, mask_boundary_pixels[Scene::kMaxSurfaces] = {};
   std::vector<uint64_t> bits;  // for entries computed without being stored
   std::vector<uint64_t> halves;
   std::vector<float> gradients;  // for entries computed without being stored

@@ -118,6 +118,8 @@ void Renderer::Impl::render_tiles(FrameImages& out) {
   for (Scratch& sc : scratch) {  // all of them: render() sums every thread's counters
     sc.local_rays = sc.ray_packets = sc.macro_cells = sc.pixels_hit = 0;
     sc.holes_detected = sc.holes_filled = 0;
+    std::fill(std::begin(sc.surface_pixels), std::end(sc.surface_pixels), 0);
+    std::fill(std::begin(sc.mask_boundary_pixels), std::end(sc.mask_boundary_pixels), 0);
   }
   auto work = [&](int ti) {
     Engine<T, L> eng(*this, out);
@@ -233,6 +235,13 @@ FrameStats Renderer::Impl::render(const CameraFrame& camera, FrameImages& out) {
     st.holes_filled += sc.holes_filled;
     st.pixels_hit += sc.pixels_hit;
   }
+  st.surface_pixels.assign(surfaces.size(), 0);
+  st.mask_boundary_pixels.assign(surfaces.size(), 0);
+  for (const auto& sc : scratch)
+    for (std::size_t i = 0; i < surfaces.size(); ++i) {
+      st.surface_pixels[i] += sc.surface_pixels[i];
+      st.mask_boundary_pixels[i] += sc.mask_boundary_pixels[i];
+    }
   st.local_rays_per_pixel = static_cast<double>(st.local_rays) / static_cast<double>(np);
   return st;
 }

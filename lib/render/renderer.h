@@ -69,6 +69,11 @@ struct FrameStats {
   // EST's hole recovery: skipped pixels that still needed a surface and were cast again (next to a hit of their
   // macro-cell), and those of them that hit.
   int64_t holes_detected = 0, holes_filled = 0;
+  // Per surface (scene order): the pixels whose first crossing of it was composited, and of those the ones whose
+  // crossing lies on a masked object's label boundary rather than on an iso-crossing of the scan (a cell with a
+  // corner outside the label where the scan is still at or above the threshold): where the mask, not the data,
+  // made the surface.
+  std::vector<int64_t> surface_pixels, mask_boundary_pixels;
 };
 
 class Renderer {

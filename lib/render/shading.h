@@ -59,6 +59,9 @@ inline bool Engine<T, L>::composite(int px, SurfaceRuntime& s, int sidx, float t
               fz = ray.e[2] + t * ray.d[2] - c[2];
   float rgb[3];
   shade(s, c, std::clamp(fx, 0.f, 1.f), std::clamp(fy, 0.f, 1.f), std::clamp(fz, 0.f, 1.f), ray.d, rgb);
+  ++scratch->surface_pixels[sidx];
+  if (s.tree && s.view.kind == FieldKind::Masked && sampler.labels && on_mask_boundary(s, c))
+    ++scratch->mask_boundary_pixels[sidx];
   const float a = s.opacity * (1 - p.alpha);
   for (int k = 0; k < 3; ++k) p.rgb[k] += a * rgb[k];
   p.alpha += a;
@@ -70,6 +73,19 @@ inline bool Engine<T, L>::composite(int px, SurfaceRuntime& s, int sidx, float t
   if (opaque || p.alpha >= kOpaqueAlpha) {
     p.terminated = 1;
     return true;
+  }
+  return false;
+}
+
+// A masked object's cell whose crossing the mask made: a corner outside the label where the scan itself is at or
+// above the threshold (inside the label the field is the scan; outside, the scan clamped to the floor). Where two
+// objects genuinely touch this counts too: the statistic says how much of an object the mask drew, not why.
+template <class T, class L>
+inline bool Engine<T, L>::on_mask_boundary(const SurfaceRuntime& s, const int32_t c[3]) const {
+  for (int k = 0; k < 8; ++k) {
+    const int64_t idx = sampler.index(c[0] + (k & 1), c[1] + ((k >> 1) & 1), c[2] + ((k >> 2) & 1));
+    if (static_cast<uint32_t>(sampler.labels[idx]) != s.view.label && static_cast<float>(sampler.scan[idx]) >= s.threshold)
+      return true;
   }
   return false;
 }

@@ -144,6 +144,7 @@ struct Engine {
   void shade(const SurfaceRuntime& s, const int32_t c[3], float fx, float fy, float fz, const float d[3],
              float rgb[3]);
   bool composite(int px, SurfaceRuntime& s, int sidx, float t, const int32_t c[3], const Ray<float>& ray);
+  bool on_mask_boundary(const SurfaceRuntime& s, const int32_t c[3]) const;
 
   // The conventional baseline of section 6 (conventional.h).
   template <class Real>
