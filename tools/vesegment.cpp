@@ -171,6 +171,8 @@ void run_watershed(const WatershedArgs& a) {
 
 struct MarkersArgs {
   std::string input, markers, output, report, keep;
+  std::optional<double> refine_threshold;
+  double refine_band_mm = 3.0;
   double sigma_mm = 1.0;
   int connectivity = 6;
 };
@@ -215,6 +217,18 @@ void run_markers(const MarkersArgs& a) {
     for (auto& l : labels)
       if (!wanted[l]) l = 0;
   }
+  json refinement = nullptr;
+  if (a.refine_threshold) {
+    // The objects' boundaries moved onto their iso-contours at the threshold they will be rendered at.
+    ve::RefineOptions ro;
+    ro.band_mm = a.refine_band_mm;
+    uint16_t top = 0;
+    for (uint16_t l : labels) top = std::max(top, l);
+    ro.thresholds.assign(static_cast<std::size_t>(top) + 1, *a.refine_threshold);
+    const ve::RefineResult rr = ve::refine_boundaries(ct, labels, ro);
+    labels = rr.labels;
+    refinement = {{"threshold", *a.refine_threshold}, {"band_mm", a.refine_band_mm}, {"gained", rr.gained}, {"lost", rr.lost}};
+  }
   const auto stats = ve::label_statistics(labels, ct.grid());
   if (stats.empty()) throw ve::InputError(a.markers, "the segmentation is empty");
   ve::write_volume(ve::label_volume(labels, ct.grid()), a.output);
@@ -228,6 +242,7 @@ void run_markers(const MarkersArgs& a) {
           {"output", a.output},
           {"grid", grid_json(ct.grid())},
           {"parameters", {{"sigma_mm", a.sigma_mm}, {"connectivity", a.connectivity}, {"keep", keep}}},
+          {"refinement", refinement},
           {"marker_count", marker_count},
           {"marker_labels", present},
           {"marker_conflict_voxels", painted.conflicts},
@@ -373,6 +388,13 @@ int main(int argc, char** argv) {
       ->required();
   number(mk, "--sigma-mm", ma.sigma_mm, "Gaussian derivative sigma in mm")->capture_default_str();
   mk->add_option("--keep", ma.keep, "keep only these labels, e.g. 1,3");
+  mk->add_option("--refine-threshold", ma.refine_threshold,
+                 "move the kept objects' boundaries onto their iso-contour at this value (the threshold they are "
+                 "rendered at), so that their surfaces are the scan's, not their masks'")
+      ->check(ve::finite_number());
+  number(mk, "--refine-band-mm", ma.refine_band_mm, "how far a refined boundary may move outwards")
+      ->check(CLI::Range(0.0, 50.0))
+      ->capture_default_str();
   mk->add_option("--connectivity", ma.connectivity, "6 or 26")->check(CLI::IsMember({6, 26}));
   mk->add_option("--output", ma.output, "label volume")->required();
   mk->add_option("--report", ma.report, "JSON report");

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "segment/artificial_field.h"
+#include "segment/boundary_refinement.h"
 #include "io/atomic_file.h"
 #include "core/error.h"
 #include "segment/gradient.h"
@@ -30,6 +31,7 @@
 #include "io/volume_io.h"
 #include "segment/watershed.h"
 #include <functional>
+#include <optional>
 
 namespace vesegment {
 
