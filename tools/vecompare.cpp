@@ -46,11 +46,17 @@ sample covariances, K1 0.01, K2 0.03, range 1, mean over windows inside the imag
 
 Sequences: A and B both folders (frames matched by file name) or both patterns such as out/frame_%04d.png
 (matched by number). A table, one row a frame; the exit code is the worst frame's. If B is a folder and A a
-file, B/<A's file name> is compared, as idiff does.
+file, B/<A's file name> is compared (idiff 2.4 refuses the folder with exit 4).
 
-Exit codes (idiff's): 0 OK, 1 warning, 2 failure (also a wrong command line, so it never passes),
-3 different size or channel count (idiff 2.4 itself pads the smaller image with black and fails with 2),
-4 a file missing or unreadable, 130 interrupted.)";
+Images of different sizes or channel counts are compared as idiff compares them: each image lies at its
+data window (the pixel origin OpenEXR and some other formats record), the pair is compared over the union
+of the two windows and of their channels, a pixel or channel one image lacks reads as 0, and the
+percentages are of A's pixel count (so they pass 100% when A is the smaller). Such a pair usually fails
+(exit 2), and the JSON report says "size_mismatch": true. --strict-size refuses it instead, with exit 3.
+
+Exit codes (idiff's): 0 OK, 1 warning, 2 failure (also a wrong command line, so it never passes; idiff
+itself exits 1 there), 3 different size or channel count, only with --strict-size, 4 a file missing or
+unreadable (also a damaged file that idiff reads as black), 130 interrupted.)";
 
 struct Options {
   std::string a, b;
@@ -141,14 +147,15 @@ Pair read_pair(const std::string& pa, const std::string& pb) {
   return p;
 }
 
-std::string size_text(const ve::StoredImage& s) {
-  return std::to_string(s.width()) + " x " + std::to_string(s.height()) + " with " + std::to_string(s.channels()) +
-         (s.channels() == 1 ? " channel" : " channels");
+std::string size_text(const ve::ImageWindow& w) {
+  std::string text = std::to_string(w.width) + " x " + std::to_string(w.height);
+  if (w.x != 0 || w.y != 0) text += " at (" + std::to_string(w.x) + ", " + std::to_string(w.y) + ")";
+  return text + " with " + std::to_string(w.channels) + (w.channels == 1 ? " channel" : " channels");
 }
 
-std::string size_mismatch_text(const std::string& pa, const ve::StoredImage& a, const std::string& pb,
-                               const ve::StoredImage& b) {
-  return pa + " is " + size_text(a) + " but " + pb + " is " + size_text(b);
+std::string size_mismatch_text(const std::string& pa, const ve::ImageWindow& a, const std::string& pb,
+                               const ve::ImageWindow& b) {
+  return pa + " is " + size_text(a) + " but " + pb + " is " + size_text(b) + " (--strict-size)";
 }
 
 void write_difference(const std::string& path, const ve::CompareMetrics& m, const Options& o) {
@@ -170,17 +177,25 @@ void print_report(const std::string& pa, const std::string& pb, const Pair& p, c
                   const Options& o) {
   std::ostringstream out;
   out << "Comparing \"" << pa << "\" and \"" << pb << "\"\n";
-  out << "  " << m.width << " x " << m.height << ", " << m.channels << (m.channels == 1 ? " channel\n" : " channels\n");
+  out << "  " << m.width << " x " << m.height;
+  if (m.origin_x != 0 || m.origin_y != 0) out << " at (" << m.origin_x << ", " << m.origin_y << ")";
+  out << ", " << m.channels << (m.channels == 1 ? " channel\n" : " channels\n");
+  if (m.size_mismatch)
+    out << "  sizes differ: A " << size_text(m.a_window) << ", B " << size_text(m.b_window)
+        << "; compared over their union as idiff does, missing pixels and channels as 0, percentages of A's pixels\n";
   out << "  Mean error = " << g6(m.mean_error) << "\n";
   out << "  RMS error = " << g6(m.rms_error) << "\n";
   out << "  Peak SNR = " << g6(m.psnr) << "\n";
   out << "  Max error  = " << g6(m.max_error);
   if (m.max_error != 0) {
-    out << " @ (" << m.max_error_x << ", " << m.max_error_y << ", " << p.a.channel_name(m.max_error_channel)
-        << ")  values are ";
-    for (int c = 0; c < m.channels; ++c) out << (c ? ", " : "") << shortest(p.a.value(m.max_error_x, m.max_error_y, c));
+    out << " @ (" << m.max_error_x << ", " << m.max_error_y << ", "
+        << ve::compared_channel_name(p.a, p.b, m.max_error_channel) << ")  values are ";
+    // Each image's own channels, 0 where it has no pixel, as idiff prints them.
+    for (int c = 0; c < p.a.channels(); ++c)
+      out << (c ? ", " : "") << shortest(p.a.value_or_zero(m.max_error_x, m.max_error_y, c));
     out << " vs ";
-    for (int c = 0; c < m.channels; ++c) out << (c ? ", " : "") << shortest(p.b.value(m.max_error_x, m.max_error_y, c));
+    for (int c = 0; c < p.b.channels(); ++c)
+      out << (c ? ", " : "") << shortest(p.b.value_or_zero(m.max_error_x, m.max_error_y, c));
   }
   out << "\n";
   out << "  " << m.warn_pixels << " pixels (" << g3(m.warn_percent) << "%) over " << shortest(m.warn_threshold) << "\n";
@@ -188,6 +203,9 @@ void print_report(const std::string& pa, const std::string& pb, const Pair& p, c
   if (o.cmp.mode != ve::CompareMode::Numeric || m.nonfinite_mismatch_pixels > 0)
     out << "  " << m.nonfinite_mismatch_pixels << " pixels finite in one image and not in the other\n";
   if (!std::isnan(m.ssim)) out << "  SSIM = " << g6(m.ssim) << " (luminance, 7x7 box window)\n";
+  if (p.a.subimages() > 1 || p.b.subimages() > 1)
+    out << "Only compared the first subimage (of " << p.a.subimages() << " and " << p.b.subimages()
+        << ", respectively)\n";  // idiff's words
   const char* verdict = m.status == ve::CompareStatus::Ok        ? "PASS"
                         : m.status == ve::CompareStatus::Warning ? "WARNING"
                                                                  : "FAILURE";
@@ -219,9 +237,15 @@ int compare_pair(std::string pa, std::string pb, const Options& o) {
   ve::CompareOptions cmp = o.cmp;
   cmp.want_magnitude = !o.sheet.empty() || (!o.diff.empty() && !is_float_format(o.diff));
   cmp.want_signed = !o.diff.empty() && is_float_format(o.diff);
-  const ve::CompareMetrics m = ve::compare_images(p.a, p.b, cmp);
+  ve::CompareMetrics m;
+  try {
+    m = ve::compare_images(p.a, p.b, cmp);
+  } catch (const ve::InputError& e) {  // data windows too far apart to compare
+    std::fprintf(stderr, "%s: %s and %s: %s\n", kName, pa.c_str(), pb.c_str(), e.what());
+    return static_cast<int>(ve::CompareStatus::FileError);
+  }
   if (m.status == ve::CompareStatus::SizeMismatch) {
-    std::fprintf(stderr, "%s: %s\n", kName, size_mismatch_text(pa, p.a, pb, p.b).c_str());
+    std::fprintf(stderr, "%s: %s\n", kName, size_mismatch_text(pa, m.a_window, pb, m.b_window).c_str());
     if (!o.json.empty()) {
       nlohmann::json j = ve::metrics_to_json(m);
       j["a"] = pa;
@@ -232,7 +256,7 @@ int compare_pair(std::string pa, std::string pb, const Options& o) {
   }
   if (!o.quiet) print_report(pa, pb, p, m, o);
   if (!o.diff.empty()) write_difference(o.diff, m, o);
-  nlohmann::json j = ve::metrics_to_json(m, p.a.channel_name(m.max_error_channel));
+  nlohmann::json j = ve::metrics_to_json(m, ve::compared_channel_name(p.a, p.b, m.max_error_channel));
   j["a"] = pa;
   j["b"] = pb;
   if (!o.json.empty()) write_text(o.json, j.dump(2) + "\n");
@@ -311,8 +335,9 @@ int compare_sequence(const Options& o) {
         ve::CompareOptions cmp = o.cmp;
         cmp.want_magnitude = !o.diff.empty();
         r.metrics = ve::compare_images(p.a, p.b, cmp);
-        r.channel_name = p.a.channel_name(r.metrics.max_error_channel);
-        if (r.metrics.status == ve::CompareStatus::SizeMismatch) r.error = size_mismatch_text(f.a, p.a, f.b, p.b);
+        r.channel_name = ve::compared_channel_name(p.a, p.b, r.metrics.max_error_channel);
+        if (r.metrics.status == ve::CompareStatus::SizeMismatch)
+          r.error = size_mismatch_text(f.a, r.metrics.a_window, f.b, r.metrics.b_window);
         if (!o.diff.empty() && r.metrics.status != ve::CompareStatus::SizeMismatch)
           ve::write_image((fs::path(o.diff) / (fs::path(f.name).stem().string() + ".png")).string(),
                           ve::difference_picture(r.metrics, o.scale), ve::PixelFormat::UInt8);
@@ -488,6 +513,9 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   modes->add_flag("--exact", o.exact, "Object-id images: any difference fails; no allowances");
   modes->add_flag("--no-ssim", o.no_ssim, "Skip SSIM");
+  modes->add_flag("--strict-size", o.cmp.strict_size,
+                  "Refuse (exit 3) a pair of different sizes, data windows or channel counts, rather than compare it "
+                  "over the union of the two as idiff does");
   auto* outs = app.add_option_group("Outputs");
   outs->add_option("-o,--diff", o.diff,
                    "Difference picture: heat map of the largest channel difference (PNG and the like); a float "

@@ -17,125 +17,13 @@
 #include <vector>
 
 #include "io/image_io.h"
+#include "vecompare_testing.h"
 
 namespace fs = std::filesystem;
 
 namespace {
 
-const std::string kImages = std::string(VE_TESTDATA_DIR) + "/images/";
-const std::string kVecompare = std::string(VE_TOOLS_DIR) + "/vecompare";
-
-class TempDir {
- public:
-  TempDir() {
-    path_ = fs::temp_directory_path() /
-            ("ve_vecompare_test_" + std::to_string(::getpid()) + "_" + std::to_string(counter_++));
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  std::string file(const std::string& name) const { return (path_ / name).string(); }
-  const fs::path& path() const { return path_; }
-
- private:
-  static inline int counter_ = 0;
-  fs::path path_;
-};
-
-std::string slurp(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
-
-std::string quote(const std::string& s) {
-  std::string r = "'";
-  for (char c : s) r += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return r + "'";
-}
-
-struct RunResult {
-  int code = -1;
-  std::string out, err;
-};
-
-RunResult run(const std::string& command) {
-  TempDir tmp;
-  const std::string out = tmp.file("out"), err = tmp.file("err");
-  const int status = std::system((command + " >" + quote(out) + " 2>" + quote(err) + " </dev/null").c_str());
-  RunResult r;
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = slurp(out);
-  r.err = slurp(err);
-  return r;
-}
-
-RunResult vecompare(const std::string& args) { return run(quote(kVecompare) + " " + args); }
-
-bool have_idiff() { return std::system("command -v idiff >/dev/null 2>&1") == 0; }
-
-// The lines idiff -v prints, as text, and the same lines from vecompare.
-struct Report {
-  std::string mean, rms, psnr, max;
-  std::string where;  // "(x, y, C)" or empty
-  std::string values;
-  std::vector<std::string> counts;  // "N pixels (P%) over T", warn then fail
-  std::string verdict;
-};
-
-bool is_count_line(const std::string& line) {
-  std::size_t i = 2;
-  while (i < line.size() && std::isdigit(static_cast<unsigned char>(line[i]))) ++i;
-  return line.rfind("  ", 0) == 0 && i > 2 && line.compare(i, 9, " pixels (") == 0 &&
-         line.find("%) over ", i) != std::string::npos;
-}
-
-Report parse_report(const std::string& text) {
-  Report r;
-  std::istringstream in(text);
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.rfind("  Mean error = ", 0) == 0) r.mean = line.substr(15);
-    if (line.rfind("  RMS error = ", 0) == 0) r.rms = line.substr(14);
-    if (line.rfind("  Peak SNR = ", 0) == 0) r.psnr = line.substr(13);
-    if (line.rfind("  Max error  = ", 0) == 0) {
-      const std::string rest = line.substr(15);
-      const std::size_t at = rest.find(" @ ");
-      r.max = rest.substr(0, at);
-      if (at != std::string::npos) {
-        const std::size_t close = rest.find(")  values are ", at);
-        r.where = rest.substr(at + 3, close == std::string::npos ? std::string::npos : close + 1 - (at + 3));
-        if (close != std::string::npos) r.values = rest.substr(close + 14);
-      }
-    }
-    if (is_count_line(line)) r.counts.push_back(line);
-    if (line == "PASS" || line == "WARNING" || line == "FAILURE") r.verdict = line;
-  }
-  return r;
-}
-
-// `ours` at full precision agrees with idiff's 6-significant-digit `printed` when it rounds to it.
-::testing::AssertionResult agrees(const std::string& what, const std::string& printed, const nlohmann::json& ours,
-                                  const std::string& ours_printed) {
-  if (printed == "inf" || printed == "nan" || printed == "-inf" || printed == "-nan") {
-    if (ours_printed == printed || (printed == "-nan" && ours_printed == "nan")) return ::testing::AssertionSuccess();
-    return ::testing::AssertionFailure() << what << ": idiff " << printed << ", vecompare " << ours_printed;
-  }
-  if (!ours.is_number())
-    return ::testing::AssertionFailure() << what << ": idiff " << printed << ", vecompare " << ours.dump();
-  const double p = std::stod(printed), v = ours.get<double>();
-  if (p == 0.0) {
-    return v == 0.0 ? ::testing::AssertionSuccess()
-                    : ::testing::AssertionFailure() << what << ": idiff 0, vecompare " << v;
-  }
-  const double unit = std::pow(10.0, std::floor(std::log10(std::abs(p))) - 5);
-  if (std::abs(v - p) <= 0.5 * unit * (1 + 1e-9)) return ::testing::AssertionSuccess();
-  return ::testing::AssertionFailure() << what << ": idiff " << printed << ", vecompare " << v << " (off by "
-                                       << std::abs(v - p) / std::abs(p) << " relative)";
-}
+using namespace ve::vecompare_testing;
 
 struct PairCase {
   const char* a;
@@ -186,19 +74,7 @@ TEST_P(AgainstIdiff, SameNumbersAndExitCode) {
   const RunResult ours = vecompare(thresholds + " --json " + quote(tmp.file("r.json")) + " " + a + " " + b);
   SCOPED_TRACE(std::string(pc.a) + " vs " + pc.b + " [" + thresholds + "]\nidiff:\n" + idiff.out + "\nvecompare:\n" +
                ours.out + ours.err);
-  ASSERT_GE(idiff.code, 0);
-  EXPECT_EQ(ours.code, idiff.code);
-  const Report ri = parse_report(idiff.out), rv = parse_report(ours.out);
-  ASSERT_FALSE(ri.mean.empty());
-  const nlohmann::json j = nlohmann::json::parse(slurp(tmp.file("r.json")));
-  EXPECT_TRUE(agrees("mean error", ri.mean, j["mean_error"], rv.mean));
-  EXPECT_TRUE(agrees("rms error", ri.rms, j["rms_error"], rv.rms));
-  EXPECT_TRUE(agrees("psnr", ri.psnr, j["psnr"], rv.psnr));
-  EXPECT_TRUE(agrees("max error", ri.max, j["max_error"], rv.max));
-  EXPECT_EQ(rv.where, ri.where);
-  EXPECT_EQ(rv.values, ri.values);  // the samples as read: same decoding, same alpha association
-  EXPECT_EQ(rv.counts, ri.counts);
-  EXPECT_EQ(rv.verdict, ri.verdict);
+  expect_same_report(idiff, ours, nlohmann::json::parse(slurp(tmp.file("r.json"))));
 }
 
 std::string case_name(const ::testing::TestParamInfo<std::tuple<int, int>>& info) {
@@ -231,7 +107,8 @@ nlohmann::json json_of(const std::string& args) {
 TEST(Vecompare, HelpAndVersion) {
   const RunResult help = vecompare("--help");
   EXPECT_EQ(help.code, 0);
-  for (const char* word : {"alpha", "SSIM", "7x7", "Exit codes", "--depth-tolerance-mm", "--exact", "--sheet", "--csv"})
+  for (const char* word : {"alpha", "SSIM", "7x7", "Exit codes", "--depth-tolerance-mm", "--exact", "--sheet", "--csv",
+                           "--strict-size", "union", "data window"})
     EXPECT_NE(help.out.find(word), std::string::npos) << word;
   const RunResult version = vecompare("--version");
   EXPECT_EQ(version.code, 0);
@@ -260,14 +137,34 @@ TEST(Vecompare, MissingAndUnreadableFiles) {
   EXPECT_EQ(std::count(junk.err.begin(), junk.err.end(), '\n'), 1) << junk.err;
 }
 
+// As idiff: compared over the union and failed (vecompare_mismatch_test holds the numbers against idiff's); with
+// --strict-size, refused with exit 3.
 TEST(Vecompare, DifferentSizesOrChannels) {
-  const RunResult size = vecompare(quote(kImages + "rgb8_ref.png") + " " + quote(kImages + "rgb8_small.png"));
-  EXPECT_EQ(size.code, 3);
-  EXPECT_NE(size.err.find("rgb8_small.png"), std::string::npos) << size.err;
-  EXPECT_NE(size.err.find("64 x 48"), std::string::npos) << size.err;
-  EXPECT_EQ(std::count(size.err.begin(), size.err.end(), '\n'), 1) << size.err;
-  const RunResult channels = vecompare(quote(kImages + "rgb8_ref.png") + " " + quote(kImages + "rgba8_ref.png"));
-  EXPECT_EQ(channels.code, 3);
+  const std::string sizes = quote(kImages + "rgb8_ref.png") + " " + quote(kImages + "rgb8_small.png");
+  const RunResult size = vecompare(sizes);
+  EXPECT_EQ(size.code, 2) << size.err;
+  EXPECT_TRUE(size.err.empty()) << size.err;
+  EXPECT_NE(size.out.find("sizes differ"), std::string::npos) << size.out;
+  const auto j = json_of(sizes);
+  EXPECT_EQ(j["size_mismatch"], true);
+  EXPECT_EQ(j["result"], "failure");
+  EXPECT_EQ(j["width"], 96);
+  EXPECT_EQ(j["b_window"]["width"], 64);
+  EXPECT_EQ(j["b_window"]["height"], 48);
+  EXPECT_EQ(json_of(quote(kImages + "rgb8_ref.png") + " " + quote(kImages + "rgb8_same.png"))["size_mismatch"], false);
+
+  const RunResult strict = vecompare("--strict-size " + sizes);
+  EXPECT_EQ(strict.code, 3);
+  EXPECT_TRUE(strict.out.empty()) << strict.out;
+  EXPECT_NE(strict.err.find("rgb8_small.png"), std::string::npos) << strict.err;
+  EXPECT_NE(strict.err.find("64 x 48"), std::string::npos) << strict.err;
+  EXPECT_EQ(std::count(strict.err.begin(), strict.err.end(), '\n'), 1) << strict.err;
+  const std::string channels = quote(kImages + "rgb8_ref.png") + " " + quote(kImages + "rgba8_ref.png");
+  EXPECT_EQ(vecompare("-q " + channels).code, 2);
+  EXPECT_EQ(vecompare("-q --strict-size " + channels).code, 3);
+  EXPECT_EQ(vecompare("-q --strict-size " + quote(kImages + "rgb8_ref.png") + " " + quote(kImages + "rgb8_same.png"))
+                .code,
+            0);
 }
 
 TEST(Vecompare, JsonHasTheDocumentedKeys) {

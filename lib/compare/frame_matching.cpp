@@ -133,10 +133,17 @@ bool is_directory(const std::string& path) {
 }  // namespace
 
 nlohmann::json metrics_to_json(const CompareMetrics& m, const std::string& max_error_channel_name) {
+  const auto window_json = [](const ImageWindow& w) {
+    return nlohmann::json{{"x", w.x}, {"y", w.y}, {"width", w.width}, {"height", w.height}, {"channels", w.channels}};
+  };
   nlohmann::json j;
   j["width"] = m.width;
   j["height"] = m.height;
   j["channels"] = m.channels;
+  j["origin"] = {m.origin_x, m.origin_y};
+  j["size_mismatch"] = m.size_mismatch;
+  j["a_window"] = window_json(m.a_window);
+  j["b_window"] = window_json(m.b_window);
   j["result"] = status_name(m.status);
   if (m.status == CompareStatus::SizeMismatch || m.status == CompareStatus::FileError) return j;
   j["mean_error"] = number_or_null(m.mean_error);

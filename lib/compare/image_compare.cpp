@@ -416,6 +416,8 @@ StoredImage StoredImage::read(const std::string& path) {
   img.width_ = spec.width;
   img.height_ = spec.height;
   img.channels_ = spec.nchannels;
+  img.origin_x_ = spec.x;
+  img.origin_y_ = spec.y;
   img.channel_names_ = spec.channelnames;
   OIIO::TypeDesc as = OIIO::TypeFloat;
   img.type_ = Type::Float32;
@@ -436,16 +438,20 @@ StoredImage StoredImage::read(const std::string& path) {
   if (count > std::numeric_limits<std::size_t>::max() / 8) throw InputError(path, "is too large");
   img.owned_ = allocate_samples(count * as.size());
   if (!in->read_image(0, 0, 0, spec.nchannels, as, img.owned_.get())) throw InputError(path, one_line(in->geterror()));
+  // Counted for idiff's note that only the first was compared (multi-part OpenEXR, multi-page TIFF).
+  while (in->seek_subimage(img.subimages_, 0)) ++img.subimages_;
   in->close();
   img.data_ = img.owned_.get();
   return img;
 }
 
-StoredImage StoredImage::wrap(const Image& image) {
+StoredImage StoredImage::wrap(const Image& image, int origin_x, int origin_y) {
   StoredImage img;
   img.width_ = image.width;
   img.height_ = image.height;
   img.channels_ = image.channels;
+  img.origin_x_ = origin_x;
+  img.origin_y_ = origin_y;
   img.type_ = Type::Float32;
   img.data_ = image.pixels.data();
   return img;
@@ -475,6 +481,45 @@ float StoredImage::value(int x, int y, int c) const {
   return static_cast<const float*>(data_)[i];
 }
 
+float StoredImage::value_or_zero(int x, int y, int c) const {
+  const int64_t local_x = int64_t{x} - origin_x_, local_y = int64_t{y} - origin_y_;
+  if (local_x < 0 || local_x >= width_ || local_y < 0 || local_y >= height_ || c < 0 || c >= channels_) return 0.0f;
+  return value(static_cast<int>(local_x), static_cast<int>(local_y), c);
+}
+
+StoredImage StoredImage::padded_to(const ImageWindow& w) const {
+  StoredImage out;
+  out.width_ = w.width;
+  out.height_ = w.height;
+  out.channels_ = w.channels;
+  out.origin_x_ = w.x;
+  out.origin_y_ = w.y;
+  out.type_ = type_;
+  out.channel_names_ = channel_names_;
+  const std::size_t sample = type_ == Type::UInt8 ? 1 : type_ == Type::Float32 ? 4 : 2;
+  const std::size_t pixels = static_cast<std::size_t>(w.width) * static_cast<std::size_t>(w.height);
+  const std::size_t out_pixel = static_cast<std::size_t>(w.channels) * sample;
+  // calloc: the zero padding costs no memory until written, so far-apart windows cost only the time to scan them.
+  // Code 0 of every stored type reads as 0.0.
+  void* p = std::calloc(std::max<std::size_t>(1, pixels * out_pixel), 1);
+  if (!p) throw std::bad_alloc();
+  out.owned_ = std::shared_ptr<unsigned char[]>(static_cast<unsigned char*>(p), [](unsigned char* q) { std::free(q); });
+  out.data_ = out.owned_.get();
+  const std::size_t in_pixel = static_cast<std::size_t>(channels_) * sample;
+  const std::size_t copied = static_cast<std::size_t>(std::min(channels_, w.channels)) * sample;
+  const auto* src = static_cast<const unsigned char*>(data_);
+  for (int y = 0; y < height_; ++y) {
+    const std::size_t out_row = static_cast<std::size_t>(y + origin_y_ - w.y) * static_cast<std::size_t>(w.width);
+    for (int x = 0; x < width_; ++x) {
+      const std::size_t in = (static_cast<std::size_t>(y) * static_cast<std::size_t>(width_) +
+                              static_cast<std::size_t>(x)) * in_pixel;
+      const std::size_t at = (out_row + static_cast<std::size_t>(x + origin_x_ - w.x)) * out_pixel;
+      std::memcpy(out.owned_.get() + at, src + in, copied);
+    }
+  }
+  return out;
+}
+
 Image StoredImage::to_image() const {
   Image out;
   out.width = width_;
@@ -499,7 +544,7 @@ Image StoredImage::to_image() const {
 
 CompareStatus verdict(const CompareMetrics& m, const CompareOptions& o) {
   if (m.status == CompareStatus::SizeMismatch || m.status == CompareStatus::FileError) return m.status;
-  const double pixels = std::max<double>(1.0, static_cast<double>(m.width) * m.height);
+  const double pixels = std::max<double>(1.0, static_cast<double>(m.percent_of_pixels));
   const int allow = o.mode == CompareMode::Exact ? 0 : o.allow_failures;
   const double fail_percent = o.mode == CompareMode::Exact ? 0.0 : o.fail_percent;
   const double hard_fail = o.mode == CompareMode::Exact ? kInf : o.hard_fail;
@@ -511,16 +556,56 @@ CompareStatus verdict(const CompareMetrics& m, const CompareOptions& o) {
   return CompareStatus::Ok;
 }
 
-CompareMetrics compare_images(const StoredImage& A, const StoredImage& B, const CompareOptions& o) {
+namespace {
+
+// The window idiff compares: the union of the two data windows, with the larger channel count.
+ImageWindow union_window(const ImageWindow& a, const ImageWindow& b) {
+  const int64_t x0 = std::min(a.x, b.x), y0 = std::min(a.y, b.y);
+  const int64_t x1 = std::max(int64_t{a.x} + a.width, int64_t{b.x} + b.width);
+  const int64_t y1 = std::max(int64_t{a.y} + a.height, int64_t{b.y} + b.height);
+  // Data windows far apart would make a union of billions of empty pixels to scan.
+  constexpr int64_t kMaxUnionPixels = int64_t{1} << 30;
+  if (x1 - x0 > std::numeric_limits<int>::max() || y1 - y0 > std::numeric_limits<int>::max() ||
+      (x1 - x0) * (y1 - y0) > kMaxUnionPixels)
+    throw InputError("", "the union of the two images' data windows, " + std::to_string(x1 - x0) + " x " +
+                             std::to_string(y1 - y0) + " pixels, is too large to compare (more than 2^30 pixels)");
+  return {static_cast<int>(x0), static_cast<int>(y0), static_cast<int>(x1 - x0), static_cast<int>(y1 - y0),
+          std::max(a.channels, b.channels)};
+}
+
+}  // namespace
+
+std::string compared_channel_name(const StoredImage& a, const StoredImage& b, int c) {
+  if (c < a.channels()) return a.channel_name(c);
+  if (c < b.channels()) return b.channel_name(c);
+  return "channel " + std::to_string(c);
+}
+
+CompareMetrics compare_images(const StoredImage& A_given, const StoredImage& B_given, const CompareOptions& o) {
   CompareMetrics m;
-  m.width = A.width();
-  m.height = A.height();
-  m.channels = A.channels();
-  if (A.width() != B.width() || A.height() != B.height() || A.channels() != B.channels()) {
+  m.a_window = A_given.window();
+  m.b_window = B_given.window();
+  m.size_mismatch = m.a_window != m.b_window;
+  m.percent_of_pixels = static_cast<int64_t>(A_given.width()) * A_given.height();
+  const ImageWindow u = m.size_mismatch ? union_window(m.a_window, m.b_window) : m.a_window;
+  m.width = u.width;
+  m.height = u.height;
+  m.channels = u.channels;
+  m.origin_x = u.x;
+  m.origin_y = u.y;
+  if (m.size_mismatch && o.strict_size) {
     m.status = CompareStatus::SizeMismatch;
-    m.ssim = std::numeric_limits<double>::quiet_NaN();
     return m;
   }
+  // A pair that differs is compared as idiff does, over the union with zeros; padding both images to it keeps one
+  // kernel, and the pair of the same window (the usual case, and the large one) pays nothing for it.
+  StoredImage A_padded, B_padded;
+  if (m.size_mismatch) {
+    A_padded = A_given.padded_to(u);
+    B_padded = B_given.padded_to(u);
+  }
+  const StoredImage& A = m.size_mismatch ? A_padded : A_given;
+  const StoredImage& B = m.size_mismatch ? B_padded : B_given;
   Thresholds th{o.fail, o.warn, o.fail_relative, o.warn_relative, o.mode};
   if (o.mode == CompareMode::Depth) th = {o.depth_tolerance, o.depth_tolerance, 0.0, 0.0, o.mode};
   if (o.mode == CompareMode::Exact) th = {0.0, 0.0, 0.0, 0.0, o.mode};
@@ -548,13 +633,13 @@ CompareMetrics compare_images(const StoredImage& A, const StoredImage& B, const 
   }
 
   const double values = static_cast<double>(pixels) * A.channels();
-  const double npels = std::max<double>(1.0, static_cast<double>(pixels));
+  const double npels = std::max<double>(1.0, static_cast<double>(m.percent_of_pixels));
   m.mean_error = t.sum_e / values;
   m.rms_error = std::sqrt(t.sum_e2 / values);
   m.psnr = 20.0 * std::log10(t.peak / m.rms_error);
   m.max_error = t.max_error;
-  m.max_error_x = t.max_x;
-  m.max_error_y = t.max_y;
+  m.max_error_x = t.max_x + u.x;
+  m.max_error_y = t.max_y + u.y;
   m.max_error_channel = t.max_c;
   m.warn_pixels = t.warn;
   m.fail_pixels = t.fail;

@@ -15,6 +15,14 @@
 // pixels or max_error > hard_warn; else ok. (So with allow_failures 0 a pair with no failing pixel is ok even
 // when pixels exceed the warning threshold: warnings need fail_percent, hard limits or allow_failures in play.)
 //
+// Images of different sizes or channel counts (idiff's rule, from ImageBufAlgo::compare): each image lies at
+// its data window (the pixel origin a file such as OpenEXR records; 0, 0 for most formats), the pair is compared
+// over the union of the two windows and over as many channels as the image with more has, and a pixel outside an
+// image's window or a channel beyond its count reads as 0. Every metric, SSIM and the difference outputs included,
+// is taken over that union; max_error_x / y are in the files' own pixel coordinates, and warn_percent and
+// fail_percent (and so the percentages of the verdict) are taken of A's pixel count, as idiff does, so they can
+// pass 100 when A is the smaller. CompareOptions::strict_size refuses such a pair instead (status SizeMismatch).
+//
 // SSIM (not part of idiff): on luminance Y = 0.2126 R + 0.7152 G + 0.0722 B of the first three channels as
 // stored (channel 0 for one- or two-channel images; alpha never enters), a 7 x 7 box window with sample
 // (N - 1) covariances, K1 = 0.01, K2 = 0.03, dynamic range 1, averaged over every window position that lies
@@ -57,10 +65,25 @@ struct CompareOptions {
   bool ssim = true;
   bool want_magnitude = false;  // fill CompareMetrics::difference_magnitude
   bool want_signed = false;     // fill CompareMetrics::signed_difference
+  bool strict_size = false;     // refuse a pair whose windows or channel counts differ (status SizeMismatch)
+};
+
+// Where an image's pixels lie (its data window) and how many channels it has.
+struct ImageWindow {
+  int x = 0, y = 0, width = 0, height = 0, channels = 0;
+  bool operator==(const ImageWindow&) const = default;
 };
 
 struct CompareMetrics {
+  // The window compared: the union of A's and B's, with the larger channel count. The difference buffers below
+  // have its size, with (origin_x, origin_y) at their first pixel.
   int width = 0, height = 0, channels = 0;
+  int origin_x = 0, origin_y = 0;
+  ImageWindow a_window, b_window;
+  bool size_mismatch = false;   // the windows or the channel counts differ
+  // What warn_percent, fail_percent and the verdict's percentages are of: A's pixel count, idiff's npels (at
+  // least 1).
+  int64_t percent_of_pixels = 0;
   double mean_error = 0, rms_error = 0, psnr = 0, max_error = 0;
   int max_error_x = 0, max_error_y = 0, max_error_channel = 0;
   int64_t warn_pixels = 0, fail_pixels = 0;
@@ -83,30 +106,45 @@ class StoredImage {
  public:
   enum class Type { UInt8, UInt16, Half, Float32 };
   static StoredImage read(const std::string& path);  // throws InputError(path, problem)
-  static StoredImage wrap(const Image& image);       // a view: `image` must outlive it
+  // A view: `image` must outlive it. Its first pixel lies at (origin_x, origin_y).
+  static StoredImage wrap(const Image& image, int origin_x = 0, int origin_y = 0);
 
   int width() const { return width_; }
   int height() const { return height_; }
   int channels() const { return channels_; }
+  int origin_x() const { return origin_x_; }  // the data window's first pixel, in the file's pixel coordinates
+  int origin_y() const { return origin_y_; }
+  ImageWindow window() const { return {origin_x_, origin_y_, width_, height_, channels_}; }
   Type type() const { return type_; }
   const void* data() const { return data_; }
   const std::vector<std::string>& channel_names() const { return channel_names_; }
+  int subimages() const { return subimages_; }  // in the file; only the first is read and compared, as by idiff
   std::string channel_name(int c) const;
-  float value(int x, int y, int c) const;
+  float value(int x, int y, int c) const;  // x, y from the window's first pixel
+  // As idiff reads a pixel: at file coordinates (x, y), 0 outside the window or beyond the last channel.
+  float value_or_zero(int x, int y, int c) const;
+  // The same pixels, in the same sample type, over `window`: zeros where this image has no pixel or channel.
+  StoredImage padded_to(const ImageWindow& window) const;
   Image to_image() const;
 
  private:
   int width_ = 0, height_ = 0, channels_ = 0;
+  int origin_x_ = 0, origin_y_ = 0;
+  int subimages_ = 1;
   Type type_ = Type::Float32;
   std::vector<std::string> channel_names_;
   std::shared_ptr<unsigned char[]> owned_;
   const void* data_ = nullptr;
 };
 
-// Compares a pair of the same size and channel count; otherwise returns status SizeMismatch with no metrics.
-// Uses up to two threads for large images.
+// Compares a pair over the union of their windows (see the top of this file); with options.strict_size, a pair
+// whose windows or channel counts differ gets status SizeMismatch and no metrics. Uses up to two threads for
+// large images.
 CompareMetrics compare_images(const StoredImage& a, const StoredImage& b, const CompareOptions& options);
 CompareMetrics compare_images(const Image& a, const Image& b, const CompareOptions& options);
+
+// idiff's name for channel c of a compared pair: A's when A has that channel, else B's.
+std::string compared_channel_name(const StoredImage& a, const StoredImage& b, int c);
 
 // The verdict from counts, in idiff's order (see the top of this file).
 CompareStatus verdict(const CompareMetrics& m, const CompareOptions& options);
@@ -121,8 +159,9 @@ double ssim_luminance(const std::vector<float>& a, const std::vector<float>& b, 
 
 // The report of one comparison: mean_error, rms_error, psnr, max_error, max_error_pixel [x, y],
 // max_error_channel (index) and max_error_channel_name, warn_pixels, warn_percent, fail_pixels, fail_percent,
-// ssim, nonfinite_mismatch_pixels, width, height, channels, fail_threshold, warn_threshold and result
-// (status_name). Infinite or undefined numbers (psnr of identical images, ssim when off) are null.
+// ssim, nonfinite_mismatch_pixels, width, height, channels and origin [x, y] of the compared window,
+// size_mismatch, a_window and b_window ({x, y, width, height, channels}), fail_threshold, warn_threshold and
+// result (status_name). Infinite or undefined numbers (psnr of identical images, ssim when off) are null.
 nlohmann::json metrics_to_json(const CompareMetrics& m, const std::string& max_error_channel_name = "");
 
 // Frame sequences: `a` and `b` both folders (frames matched by file name; names starting with '.' and files

@@ -206,9 +206,139 @@ TEST(Compare, ExactMode) {
   EXPECT_EQ(ve::compare_images(c, d, o).status, CompareStatus::Failure);
 }
 
-TEST(Compare, SizeAndChannelMismatch) {
-  EXPECT_EQ(ve::compare_images(constant(4, 4, 3, 0), constant(4, 3, 3, 0), {}).status, CompareStatus::SizeMismatch);
-  EXPECT_EQ(ve::compare_images(constant(4, 4, 3, 0), constant(4, 4, 4, 0), {}).status, CompareStatus::SizeMismatch);
+// ---------------------------------------------------------------------------------------------------------
+// Sizes, data windows and channel counts that differ: idiff's union with zeros (ImageBufAlgo::compare).
+
+TEST(CompareSizes, TheUnionWithMissingPixelsAsZero) {
+  const auto m = ve::compare_images(constant(4, 4, 3, 0.5f), constant(4, 3, 3, 0.5f), {});
+  EXPECT_TRUE(m.size_mismatch);
+  EXPECT_EQ(m.width, 4);
+  EXPECT_EQ(m.height, 4);
+  EXPECT_EQ(m.channels, 3);
+  EXPECT_DOUBLE_EQ(m.mean_error, 4 * 3 * 0.5 / (16 * 3));  // only B's missing row differs
+  EXPECT_DOUBLE_EQ(m.max_error, 0.5);
+  EXPECT_EQ(m.max_error_x, 0);
+  EXPECT_EQ(m.max_error_y, 3);
+  EXPECT_EQ(m.fail_pixels, 4);
+  EXPECT_DOUBLE_EQ(m.fail_percent, 25.0);
+  EXPECT_EQ(m.status, CompareStatus::Failure);
+  EXPECT_EQ(m.a_window, (ve::ImageWindow{0, 0, 4, 4, 3}));
+  EXPECT_EQ(m.b_window, (ve::ImageWindow{0, 0, 4, 3, 3}));
+}
+
+TEST(CompareSizes, PercentagesAreOfAsPixelsAsInIdiff) {
+  // A 4 x 1, B 4 x 4: 12 pixels fail, 300% of A's 4.
+  const auto m = ve::compare_images(constant(4, 1, 1, 0.5f), constant(4, 4, 1, 0.5f), {});
+  EXPECT_EQ(m.fail_pixels, 12);
+  EXPECT_EQ(m.percent_of_pixels, 4);
+  EXPECT_DOUBLE_EQ(m.fail_percent, 300.0);
+  CompareOptions o;
+  o.fail_percent = 299;
+  EXPECT_EQ(ve::compare_images(constant(4, 1, 1, 0.5f), constant(4, 4, 1, 0.5f), o).status, CompareStatus::Failure);
+  o.fail_percent = 300;  // not more than 300% fail: the warnings decide
+  EXPECT_EQ(ve::compare_images(constant(4, 1, 1, 0.5f), constant(4, 4, 1, 0.5f), o).status, CompareStatus::Warning);
+  o.warn_percent = 300;
+  EXPECT_EQ(ve::compare_images(constant(4, 1, 1, 0.5f), constant(4, 4, 1, 0.5f), o).status, CompareStatus::Ok);
+}
+
+TEST(CompareSizes, MissingChannelsReadAsZero) {
+  Image rgba = constant(2, 2, 4, 0.5f);
+  for (int y = 0; y < 2; ++y)
+    for (int x = 0; x < 2; ++x) rgba.at(x, y, 3) = 1.0f;
+  const auto m = ve::compare_images(constant(2, 2, 3, 0.5f), rgba, {});
+  EXPECT_TRUE(m.size_mismatch);
+  EXPECT_EQ(m.channels, 4);
+  EXPECT_DOUBLE_EQ(m.mean_error, 0.25);  // alpha 1 against 0, colour equal
+  EXPECT_EQ(m.max_error_channel, 3);
+  EXPECT_EQ(m.fail_pixels, 4);
+  // A grey image is not spread over three channels: its G and B are 0 as well.
+  const auto grey = ve::compare_images(constant(2, 2, 1, 0.5f), constant(2, 2, 3, 0.5f), {});
+  EXPECT_DOUBLE_EQ(grey.mean_error, 1.0 / 3.0);
+  EXPECT_EQ(grey.max_error_channel, 1);
+}
+
+TEST(CompareSizes, DataWindowsPlaceTheImages) {
+  const Image a = make(2, 1, 1, {0.25f, 0.5f});
+  // The same pixels at the same window compare equal, wherever that window lies; max_error is in file coordinates.
+  Image b = a;
+  b.at(1, 0, 0) = 0.75f;
+  const auto same = ve::compare_images(ve::StoredImage::wrap(a, 10, -3), ve::StoredImage::wrap(b, 10, -3), {});
+  EXPECT_FALSE(same.size_mismatch);
+  EXPECT_EQ(same.max_error_x, 11);
+  EXPECT_EQ(same.max_error_y, -3);
+  // One pixel apart: the union is 3 x 1 from x = 10 and every pixel differs.
+  const auto moved = ve::compare_images(ve::StoredImage::wrap(a, 10, 0), ve::StoredImage::wrap(a, 11, 0), {});
+  EXPECT_TRUE(moved.size_mismatch);
+  EXPECT_EQ(moved.width, 3);
+  EXPECT_EQ(moved.origin_x, 10);
+  EXPECT_DOUBLE_EQ(moved.mean_error, (0.25 + 0.25 + 0.5) / 3);
+  EXPECT_EQ(moved.max_error_x, 12);  // 0 against 0.5: the first to reach 0.5
+  EXPECT_EQ(moved.fail_pixels, 3);
+  // Windows far apart are refused rather than scanned.
+  EXPECT_THROW(ve::compare_images(ve::StoredImage::wrap(a, -2000000000, 0), ve::StoredImage::wrap(a, 2000000000, 0),
+                                  {}),
+               ve::InputError);
+  EXPECT_THROW(ve::compare_images(ve::StoredImage::wrap(a, 0, 0), ve::StoredImage::wrap(a, 1 << 20, 1 << 20), {}),
+               ve::InputError);
+}
+
+TEST(CompareSizes, IdenticalContentOfDifferentSizes) {
+  Image big = constant(6, 5, 3, 0), small = constant(6, 2, 3, 0);
+  for (int y = 0; y < 5; ++y)
+    for (int x = 0; x < 6; ++x)
+      for (int c = 0; c < 3; ++c) {
+        big.at(x, y, c) = 0.1f * static_cast<float>(x + y + c) + 0.05f;
+        if (y < 2) small.at(x, y, c) = big.at(x, y, c);
+      }
+  CompareOptions o;
+  o.want_magnitude = o.want_signed = true;
+  const auto m = ve::compare_images(big, small, o);
+  EXPECT_EQ(m.fail_pixels, 18);  // the three rows small lacks
+  EXPECT_EQ(m.max_error_y, 4);
+  ASSERT_EQ(m.difference_magnitude.size(), 30u);
+  ASSERT_EQ(m.signed_difference.size(), 90u);
+  EXPECT_EQ(m.difference_magnitude[1 * 6 + 3], 0.0f);
+  EXPECT_FLOAT_EQ(m.signed_difference[(4 * 6 + 5) * 3 + 2], big.at(5, 4, 2));
+  EXPECT_FALSE(std::isnan(m.ssim));
+}
+
+TEST(CompareSizes, StrictSizeRefuses) {
+  CompareOptions o;
+  o.strict_size = true;
+  const auto size = ve::compare_images(constant(4, 4, 3, 0), constant(4, 3, 3, 0), o);
+  EXPECT_EQ(size.status, CompareStatus::SizeMismatch);
+  EXPECT_TRUE(size.size_mismatch);
+  EXPECT_EQ(size.b_window.height, 3);
+  EXPECT_EQ(ve::compare_images(constant(4, 4, 3, 0), constant(4, 4, 4, 0), o).status, CompareStatus::SizeMismatch);
+  EXPECT_EQ(ve::compare_images(ve::StoredImage::wrap(constant(4, 4, 3, 0), 1, 0),
+                               ve::StoredImage::wrap(constant(4, 4, 3, 0)), o)
+                .status,
+            CompareStatus::SizeMismatch);
+  EXPECT_EQ(ve::compare_images(constant(4, 4, 3, 0), constant(4, 4, 3, 0), o).status, CompareStatus::Ok);
+  const nlohmann::json j = ve::metrics_to_json(size);
+  EXPECT_EQ(j["result"], "size_mismatch");
+  EXPECT_EQ(j["size_mismatch"], true);
+  EXPECT_EQ(j["b_window"]["height"], 3);
+}
+
+TEST(CompareSizes, StoredImageViews) {
+  const Image rgb = make(2, 1, 3, {0.1f, 0.2f, 0.3f, 0.4f, 0.5f, 0.6f});
+  const ve::StoredImage s = ve::StoredImage::wrap(rgb, 5, 7);
+  EXPECT_EQ(s.window(), (ve::ImageWindow{5, 7, 2, 1, 3}));
+  EXPECT_FLOAT_EQ(s.value_or_zero(6, 7, 2), 0.6f);
+  EXPECT_EQ(s.value_or_zero(4, 7, 0), 0.0f);
+  EXPECT_EQ(s.value_or_zero(5, 8, 0), 0.0f);
+  EXPECT_EQ(s.value_or_zero(5, 7, 3), 0.0f);
+  const ve::StoredImage p = s.padded_to({4, 6, 4, 3, 4});
+  EXPECT_EQ(p.window(), (ve::ImageWindow{4, 6, 4, 3, 4}));
+  for (int y = 6; y < 9; ++y)
+    for (int x = 4; x < 8; ++x)
+      for (int c = 0; c < 4; ++c)
+        EXPECT_EQ(p.value_or_zero(x, y, c), s.value_or_zero(x, y, c)) << x << " " << y << " " << c;
+  const ve::StoredImage grey = ve::StoredImage::wrap(constant(1, 1, 1, 0));
+  EXPECT_EQ(ve::compared_channel_name(grey, s, 0), "Y");  // A's name where A has the channel
+  EXPECT_EQ(ve::compared_channel_name(grey, s, 2), "B");  // else B's
+  EXPECT_EQ(ve::compared_channel_name(grey, s, 5), "channel 5");
 }
 
 TEST(Compare, DifferenceOutputs) {
@@ -429,5 +559,9 @@ TEST(Compare, JsonReport) {
   EXPECT_EQ(j["result"], "failure");
   EXPECT_EQ(j["max_error_pixel"], nlohmann::json::array({0, 0}));
   EXPECT_EQ(j["max_error_channel_name"], "Y");
+  EXPECT_EQ(j["size_mismatch"], false);
+  EXPECT_EQ(j["origin"], nlohmann::json::array({0, 0}));
+  EXPECT_EQ(j["a_window"]["width"], 2);
   EXPECT_TRUE(ve::metrics_to_json(ve::compare_images(a, a, {}))["psnr"].is_null());
+  EXPECT_EQ(ve::metrics_to_json(ve::compare_images(a, make(1, 1, 1, {0.0f}), {}))["size_mismatch"], true);
 }
