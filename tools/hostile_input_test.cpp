@@ -1,7 +1,9 @@
 // Hostile inputs through the real binaries: truncated, mislabelled, oversized, NaN-laden, mismatched and malformed
 // files, and command lines that ask for the impossible. Each case must end with the documented exit code (1 bad
 // input, 2 usage; vecompare keeps idiff's 4 for an unreadable image), without a signal or a sanitizer report, and
-// with one line on stderr that names the culprit, so that a user can tell which of several inputs to fix.
+// with one line on stderr that names the culprit, so that a user can tell which of several inputs to fix. A fault in
+// a file that another refers to (a header's data file, a series' slice, a fields file's volume) names the file the
+// user gave first and then the referred one.
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
@@ -71,6 +73,9 @@ struct Case {
   std::string command;   // run in the scratch folder; the first word is a tool in VE_TOOLS_DIR
   int code;              // the exit code the documentation promises
   std::string culprit;   // what the one-line message must name: a file, or the offending option
+  // For a fault in a file that the culprit refers to (a header's data file, a folder's slice, a JSON's volume):
+  // the files the message must name after the culprit, in order.
+  std::vector<std::string> referred = {};
 };
 
 struct Result {
@@ -230,6 +235,15 @@ void HostileInput::make_inputs() {
   }
   spit(at("missing-data.nhdr"), "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n"
                                 "data file: nowhere.raw\n");
+  spit(at("short-data.nhdr"), "NRRD0004\ntype: short\ndimension: 3\nsizes: 4 4 4\nendian: little\nencoding: raw\n"
+                              "data file: short-data.raw\n");
+  spit(at("short-data.raw"), std::string(100, '\0'));
+  spit(at("folder-data.nhdr"), "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n"
+                               "data file: data-folder\n");
+  fs::create_directories(at("data-folder"));
+  spit(at("bad-gzip-data.nhdr"), "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 4 4\nencoding: gzip\n"
+                                 "data file: bad-gzip-data.raw.gz\n");
+  spit(at("bad-gzip-data.raw.gz"), std::string("\x1f\x8b\x08\x00garbage-that-does-not-inflate", 33));
   spit(at("bad-gzip.nrrd"), "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 4 4 4\nencoding: gzip\n\n" +
                                 std::string("\x1f\x8b\x08\x00garbage-that-does-not-inflate", 33));
   spit(at("two-d.nrrd"), "NRRD0004\ntype: uchar\ndimension: 2\nsizes: 4 4\nencoding: raw\n\n" + std::string(16, '\0'));
@@ -248,6 +262,30 @@ void HostileInput::make_inputs() {
     std::string voxels(8 * 4, '\0');
     patch<float>(voxels, 4, std::numeric_limits<float>::infinity());
     spit(at("inf.mha"), "NDims = 3\nDimSize = 2 2 2\nElementType = MET_FLOAT\nElementDataFile = LOCAL\n" + voxels);
+  }
+
+  const std::string mhd_header = "ObjectType = Image\nNDims = 3\nDimSize = 20 18 16\nElementType = MET_SHORT\n"
+                                 "BinaryDataByteOrderMSB = False\nElementDataFile = ";
+  spit(at("nodata.mhd"), mhd_header + "missing.raw\n");
+  spit(at("short.mhd"), mhd_header + "short.raw\n");
+  spit(at("short.raw"), raw_bytes(ct).substr(0, 999));
+  spit(at("fifo-data.mhd"), mhd_header + "fifo.raw\n");
+
+  // ---- DICOM: a series of two slices, the second with its Image Position (Patient) overwritten by letters
+  {
+    std::vector<fs::path> slices;
+    for (const auto& e : fs::directory_iterator(std::string(VE_TESTDATA_DIR) + "/pelvis-dicom"))
+      slices.push_back(e.path());
+    std::sort(slices.begin(), slices.end());
+    fs::create_directories(at("broken-series"));
+    fs::copy_file(slices[0], at("broken-series") / "slice-1.dcm");
+    std::string second = slurp(slices[1]);
+    const std::size_t tag = second.find(std::string("\x20\x00\x32\x00""DS", 6));  // explicit VR little endian
+    ASSERT_NE(tag, std::string::npos);
+    uint16_t length = 0;
+    std::memcpy(&length, second.data() + tag + 6, 2);
+    std::fill_n(second.begin() + static_cast<std::ptrdiff_t>(tag + 8), length, 'x');
+    spit(at("broken-series") / "slice-2.dcm", second);
   }
 
   // ---- Octree files
@@ -304,6 +342,7 @@ void HostileInput::make_inputs() {
   spit(at("markups-system.mrk.json"), R"({"markups": [{"coordinateSystem": "XYZ", "controlPoints": []}]})");
   spit(at("fields-missing-volume.json"),
        R"({"objects": [{"label": 1, "field": "volume", "file": "no-such-field.nrrd"}]})");
+  spit(at("fields-chain.json"), R"({"objects": [{"label": 1, "field": "volume", "file": "missing-data.nhdr"}]})");
   spit(at("fields-broken.json"), R"({"objects": [{"label": 1,)");
   spit(at("fields-label-0.json"), R"({"objects": [{"label": 0}]})");
   spit(at("fields-kind.json"), R"({"objects": [{"label": 1, "field": "sparkly"}]})");
@@ -386,7 +425,16 @@ std::vector<Case> volume_cases() {
       {"nrrd gzip bomb", octree("--volume bomb.nrrd"), 1, "bomb.nrrd"},
       {"nrrd block type", octree("--volume block-type.nrrd"), 1, "block-type.nrrd"},
       {"nrrd NaN voxel", octree("--volume nan.nrrd"), 1, "nan.nrrd"},
-      {"nrrd detached data file missing", octree("--volume missing-data.nhdr"), 1, "nowhere.raw"},
+      {"nrrd detached data file missing", octree("--volume missing-data.nhdr"), 1, "missing-data.nhdr",
+       {"nowhere.raw"}},
+      {"nrrd detached data file truncated", octree("--volume short-data.nhdr"), 1, "short-data.nhdr",
+       {"short-data.raw"}},
+      {"nrrd detached data file a folder", octree("--volume folder-data.nhdr"), 1, "folder-data.nhdr",
+       {"data-folder"}},
+      {"nrrd detached gzip data garbage", octree("--volume bad-gzip-data.nhdr"), 1, "bad-gzip-data.nhdr",
+       {"bad-gzip-data.raw.gz"}},
+      {"nrrd labels' data file missing", render("--labels missing-data.nhdr"), 1, "missing-data.nhdr",
+       {"nowhere.raw"}},
       {"nrrd gzip garbage", octree("--volume bad-gzip.nrrd"), 1, "bad-gzip.nrrd"},
       {"nrrd 2-D image", octree("--volume two-d.nrrd"), 1, "two-d.nrrd"},
       {"nrrd zero spacing", octree("--volume zero-spacing.nrrd"), 1, "zero-spacing.nrrd"},
@@ -397,12 +445,17 @@ std::vector<Case> volume_cases() {
       {"metaimage 100000^3 voxels", octree("--volume huge.mha"), 1, "huge.mha"},
       {"metaimage binary garbage", octree("--volume garbage.mha"), 1, "garbage.mha"},
       {"metaimage infinite voxel", octree("--volume inf.mha"), 1, "inf.mha"},
+      {"metaimage data file missing", octree("--volume nodata.mhd"), 1, "nodata.mhd", {"missing.raw"}},
+      {"metaimage data file truncated", octree("--volume short.mhd"), 1, "short.mhd", {"short.raw"}},
+      {"metaimage data file a FIFO", octree("--volume fifo-data.mhd"), 1, "fifo-data.mhd", {"fifo.raw"}},
+      // DICOM
+      {"dicom slice without a position", octree("--volume broken-series"), 1, "broken-series", {"slice-2.dcm"}},
       // Other volume inputs
       {"volume missing", octree("--volume no-such-scan.nrrd"), 1, "no-such-scan.nrrd"},
       {"volume folder without DICOM", octree("--volume not-dicom"), 1, "not-dicom"},
       {"volume unknown format", octree("--volume ct.xyz"), 1, "ct.xyz"},
       {"volume a device", octree("--volume /dev/zero"), 1, "/dev/zero"},
-      {"nrrd data file a FIFO", octree("--volume fifo-data.nhdr"), 1, "fifo.raw"},
+      {"nrrd data file a FIFO", octree("--volume fifo-data.nhdr"), 1, "fifo-data.nhdr", {"fifo.raw"}},
       {"vesegment truncated input",
        "vesegment grow --input truncated.nrrd --start 100 --stop 0 --step 10 --objects 1 --output g.nrrd", 1,
        "truncated.nrrd"},
@@ -490,11 +543,15 @@ std::vector<Case> json_cases() {
       {"markups unknown coordinate system", "vepath --keyframes markups-system.mrk.json --frames 10 --output p.json", 1,
        "markups-system.mrk.json"},
       // Object fields
-      {"fields volume file missing", octree("--fields fields-missing-volume.json"), 1, "no-such-field.nrrd"},
+      {"fields volume file missing", octree("--fields fields-missing-volume.json"), 1, "fields-missing-volume.json",
+       {"no-such-field.nrrd"}},
+      {"fields volume's data file missing", octree("--fields fields-chain.json"), 1, "fields-chain.json",
+       {"missing-data.nhdr", "nowhere.raw"}},
       {"fields broken JSON", octree("--fields fields-broken.json"), 1, "fields-broken.json"},
       {"fields label 0", octree("--fields fields-label-0.json"), 1, "fields-label-0.json"},
       {"fields unknown kind", octree("--fields fields-kind.json"), 1, "fields-kind.json"},
-      {"fields box outside the scan", octree("--fields fields-box-outside.json"), 1, "field-outside.nrrd"},
+      {"fields box outside the scan", octree("--fields fields-box-outside.json"), 1, "fields-box-outside.json",
+       {"field-outside.nrrd"}},
   };
 }
 
@@ -567,6 +624,11 @@ void HostileInput::check(const std::vector<Case>& table) {
     if (line.back() == '\n') line.pop_back();
     EXPECT_EQ(line.find('\n'), std::string::npos) << "more than one line:\n" << r.err;
     EXPECT_NE(line.find(c.culprit), std::string::npos) << "'" << line << "' does not name " << c.culprit;
+    std::size_t after = line.find(c.culprit);
+    for (const std::string& other : c.referred) {
+      after = line.find(other, after == std::string::npos ? 0 : after + 1);
+      EXPECT_NE(after, std::string::npos) << "'" << line << "' does not name " << other << " after " << c.culprit;
+    }
     if (result.total_part_count() == parts_before) ++passed;
   }
   // A refused run writes nothing.

@@ -253,7 +253,9 @@ extern "C" const char* __lsan_default_suppressions() { return "leak:libopenjp2.s
 #endif
 
 Volume read_dicom_series(const std::string& directory, const ReadOptions& options) {
-  return io::guarded(directory, [&] { return read_series(directory, options); });
+  return io::guarded(directory, [&] {
+    return naming_the_referring_file(directory, "its slice file", [&] { return read_series(directory, options); });
+  });
 }
 
 }  // namespace ve

@@ -177,7 +177,19 @@ TEST(Dicom, BadFoldersAreRefusedWithTheirName) {
     std::string broken = read_bytes(files[1].string());
     broken.resize(broken.size() / 2);  // pixel data cut in half
     write_bytes(dir.file("b.dcm"), broken);
-    expect_input_error([&] { read_dicom_series(dir.path().string()); }, dir.path().string(), "");
+    // A slice's own fault names the folder the user gave, then the slice.
+    expect_input_error_naming_both([&] { read_dicom_series(dir.path().string()); }, dir.path().string(), "b.dcm",
+                                   "its slice file b.dcm: ");
+  }
+  {
+    TempDir dir;
+    copy_slice(files[0], dir.path() / "a.dcm");
+    copy_slice(files[1], dir.path() / "b.dcm", [](gdcm::DataSet& ds) { ds.Remove(gdcm::Tag(0x0020, 0x0032)); });
+    expect_input_error_naming_both([&] { read_dicom_series(dir.path().string()); }, dir.path().string(), "b.dcm",
+                                   "no valid Image Position");
+    const std::string with_slash = dir.path().string() + "/";
+    expect_input_error_naming_both([&] { read_dicom_series(with_slash); }, with_slash, "b.dcm",
+                                   "its slice file b.dcm: ");
   }
 }
 

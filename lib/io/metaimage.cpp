@@ -245,7 +245,9 @@ std::string orientation_label(const Mat3& d) {
 }  // namespace
 
 Volume read_metaimage(const std::string& path, const ReadOptions& options) {
-  return io::guarded(path, [&] { return read_metaimage_impl(path, options); });
+  return io::guarded(path, [&] {
+    return naming_the_referring_file(path, "its data file", [&] { return read_metaimage_impl(path, options); });
+  });
 }
 
 namespace io {

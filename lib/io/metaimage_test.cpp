@@ -188,11 +188,22 @@ TEST(MetaImage, MalformedFilesAreRefusedWithTheFileName) {
   const std::string mhd = dir.file("wrong.mhd");
   write_bytes(dir.file("wrong.raw"), data.substr(2));
   write_bytes(mhd, header("MET_SHORT", "", "wrong.raw"));
-  expect_input_error([&] { read_metaimage(mhd); }, "wrong.raw", "truncated");
+  // Errors in the data file name the header the user gave first, then the data file.
+  expect_input_error_naming_both([&] { read_metaimage(mhd); }, mhd, "wrong.raw", "truncated");
   write_bytes(dir.file("wrong.raw"), data + "tail");
-  expect_input_error([&] { read_metaimage(mhd); }, "wrong.raw", "bytes more than");
+  expect_input_error_naming_both([&] { read_metaimage(mhd); }, mhd, "wrong.raw", "bytes more than");
   write_bytes(mhd, header("MET_SHORT", "", "nowhere.raw"));
-  expect_input_error([&] { read_metaimage(mhd); }, "nowhere.raw", "no such file");
+  expect_input_error_naming_both([&] { read_metaimage(mhd); }, mhd, "nowhere.raw", "its data file");
+  expect_input_error_naming_both([&] { read_metaimage(mhd); }, mhd, "nowhere.raw", "no such file");
+  fs::create_directories(dir.file("folder.raw"));
+  write_bytes(mhd, header("MET_SHORT", "", "folder.raw"));
+  expect_input_error_naming_both([&] { read_metaimage(mhd); }, mhd, "folder.raw", "is a folder");
+  write_bytes(dir.file("z.zraw"), "not zlib at all, not at all");
+  write_bytes(mhd, header("MET_SHORT", "CompressedData = True\n", "z.zraw"));
+  expect_input_error_naming_both([&] { read_metaimage(mhd); }, mhd, "z.zraw", "");
+  // What the header itself gets wrong still names the header alone.
+  write_bytes(mhd, header("MET_SHORT", "HeaderSize = -7\n", "wrong.raw"));
+  expect_input_error([&] { read_metaimage(mhd); }, mhd, "bad HeaderSize");
 }
 
 }  // namespace

@@ -362,7 +362,9 @@ const char* nrrd_type_name(ScalarType t) {
 }  // namespace
 
 Volume read_nrrd(const std::string& path, const ReadOptions& options) {
-  return io::guarded(path, [&] { return read_nrrd_impl(path, options); });
+  return io::guarded(path, [&] {
+    return naming_the_referring_file(path, "its data file", [&] { return read_nrrd_impl(path, options); });
+  });
 }
 
 namespace io {

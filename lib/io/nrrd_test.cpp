@@ -273,18 +273,23 @@ TEST(Nrrd, MalformedFilesAreRefusedWithTheFileName) {
     refused(header("float", "raw", little) + "\n" + raw_bytes(f), "NaN");
   }
 
-  // Detached data files: missing, too short, too long. The message names the data file.
+  // Detached data files: missing, too short, too long, not gzip. The message names the header the user gave,
+  // then the data file.
   const std::string nhdr = dir.file("broken.nhdr");
-  const auto refused_detached = [&](const std::string& raw, const std::string& blame, const std::string& what) {
+  const auto refused_detached = [&](const std::string& raw, const std::string& encoding, const std::string& what) {
     SCOPED_TRACE(what);
     write_bytes(dir.file("broken.raw"), raw);
-    write_bytes(nhdr, header("int16", "raw", little + "data file: broken.raw\n"));
-    expect_input_error([&] { read_nrrd(nhdr); }, blame, what);
+    write_bytes(nhdr, header("int16", encoding, little + "data file: broken.raw\n"));
+    expect_input_error_naming_both([&] { read_nrrd(nhdr); }, nhdr, "broken.raw", what);
   };
-  refused_detached(data.substr(0, 10), "broken.raw", "truncated");
-  refused_detached(data + "x", "broken.raw", "bytes more than");
+  refused_detached(data.substr(0, 10), "raw", "truncated");
+  refused_detached(data + "x", "raw", "bytes more than");
+  refused_detached(std::string(64, 'x'), "gzip", "its data file");
   write_bytes(nhdr, header("int16", "raw", little + "data file: absent.raw\n"));
-  expect_input_error([&] { read_nrrd(nhdr); }, "absent.raw", "no such file");
+  expect_input_error_naming_both([&] { read_nrrd(nhdr); }, nhdr, "absent.raw", "its data file");
+  expect_input_error_naming_both([&] { read_nrrd(nhdr); }, nhdr, "absent.raw", "no such file");
+  write_bytes(nhdr, header("int16", "raw", little + "data file: " + dir.file("absent.raw") + "\n"));  // absolute
+  expect_input_error_naming_both([&] { read_nrrd(nhdr); }, nhdr, dir.file("absent.raw"), "no such file");
 }
 
 }  // namespace

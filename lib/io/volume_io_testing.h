@@ -127,6 +127,26 @@ inline void expect_input_error(const std::function<void()>& f, const std::string
   }
 }
 
+// An error in a file that `given` refers to (its data file, a slice of its folder): the message starts with
+// `given`, the file the user typed, and names the referred file too.
+inline void expect_input_error_naming_both(const std::function<void()>& f, const std::string& given,
+                                           const std::string& referred, const std::string& what) {
+  try {
+    f();
+    ADD_FAILURE() << "no InputError for " << given << " (expected '" << what << "')";
+  } catch (const InputError& e) {
+    const std::string msg = e.what();
+    EXPECT_EQ(e.file(), given) << msg;
+    EXPECT_EQ(msg.rfind(given + ": ", 0), 0u) << "'" << msg << "' does not start with " << given;
+    EXPECT_NE(msg.find(fs::path(referred).filename().string(), given.size()), std::string::npos)
+        << "'" << msg << "' does not name " << referred << " after " << given;
+    EXPECT_NE(msg.find(what), std::string::npos) << "'" << msg << "' lacks '" << what << "'";
+    EXPECT_EQ(msg.find('\n'), std::string::npos) << "message is not one line: " << msg;
+  } catch (const std::exception& e) {
+    ADD_FAILURE() << "not an InputError: " << e.what();
+  }
+}
+
 template <class T>
 void append(std::string& s, T v, bool big_endian = false) {
   char b[sizeof(T)];

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <set>
 
+#include "core/error.h"
 #include "io/json_util.h"
 #include "io/volume_io.h"
 
@@ -51,22 +52,26 @@ std::vector<ObjectField> read_object_fields(const std::string& path, const Grid&
       f.kind = FieldKind::Volume;
       std::filesystem::path file = json_string(e, "file", path, where);
       if (file.is_relative()) file = std::filesystem::path(path).parent_path() / file;
-      Volume v = read_volume(file.string());
-      const Grid& g = v.grid();
-      // The field must sit on the scan's lattice: same spacing and direction, origin on a voxel of the scan.
-      Grid probe = scan_grid;
-      const Vec3 o = scan_grid.world_to_index(g.origin);
-      for (int a = 0; a < 3; ++a) {
-        const double r = std::round(o[a]);
-        if (std::abs(o[a] - r) > 1e-3)
-          throw InputError(file.string(), "field origin is not on a voxel of the scan grid");
-        f.box_origin[a] = static_cast<int64_t>(r);
-        if (f.box_origin[a] < 0 || f.box_origin[a] + g.size[a] > scan_grid.size[a])
-          throw InputError(file.string(), "field box lies outside the scan grid");
-      }
-      probe.size = g.size;
-      probe.origin = g.origin;
-      if (!probe.same_geometry(g)) throw InputError(file.string(), "field spacing or direction differs from the scan's");
+      const Volume v = naming_the_referring_file(path, where + ".file", [&] {
+        Volume read = read_volume(file.string());
+        const Grid& g = read.grid();
+        // The field must sit on the scan's lattice: same spacing and direction, origin on a voxel of the scan.
+        Grid probe = scan_grid;
+        const Vec3 o = scan_grid.world_to_index(g.origin);
+        for (int a = 0; a < 3; ++a) {
+          const double r = std::round(o[a]);
+          if (std::abs(o[a] - r) > 1e-3)
+            throw InputError(file.string(), "field origin is not on a voxel of the scan grid");
+          f.box_origin[a] = static_cast<int64_t>(r);
+          if (f.box_origin[a] < 0 || f.box_origin[a] + g.size[a] > scan_grid.size[a])
+            throw InputError(file.string(), "field box lies outside the scan grid");
+        }
+        probe.size = g.size;
+        probe.origin = g.origin;
+        if (!probe.same_geometry(g))
+          throw InputError(file.string(), "field spacing or direction differs from the scan's");
+        return read;
+      });
       f.field = v.type() == ScalarType::Float32 ? v : v.converted(ScalarType::Float32);
       f.outside = static_cast<float>(f.field.value_range().first);
       if (e.contains("outside")) f.outside = static_cast<float>(json_number(e, "outside", path, where));
