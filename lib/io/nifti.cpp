@@ -184,7 +184,45 @@ Grid geometry(const Header& h, const std::string& path) {
   return g;
 }
 
-Volume read_nifti_impl(const std::string& path, const ReadOptions& options) {
+// The extensions between the header and vox_offset: 4 bytes whose first says whether any follow, then each as
+// esize (a multiple of 16 by the standard, not insisted on), ecode and esize - 8 bytes of data. `read` reads the
+// next bytes of the file (through the inflater for .nii.gz) and counts them in `consumed`. An esize of 0 ends the
+// list (padding up to vox_offset); one below 8 or reaching past vox_offset is a corrupt header.
+template <class Read>
+void read_extensions(const std::string& path, const ReadOptions& options, bool swap, std::uint64_t vox_offset,
+                     std::uint64_t& consumed, Read&& read, std::vector<io::NiftiExtension>& out) {
+  if (vox_offset < consumed + 4) return;
+  std::byte extender[4];
+  read(extender, 4);
+  if (extender[0] == std::byte{0}) return;
+  while (vox_offset - consumed >= 8) {
+    std::byte head[8];
+    read(head, 8);
+    const auto esize = get<int32_t>(head, 0, swap);
+    const auto ecode = get<int32_t>(head, 4, swap);
+    if (esize == 0) return;
+    if (esize < 8 || static_cast<std::uint64_t>(esize) - 8 > vox_offset - consumed)
+      throw InputError(path, "corrupt header: an extension of esize " + std::to_string(esize) +
+                                 " does not fit between the header and vox_offset " + std::to_string(vox_offset));
+    const auto length = static_cast<std::uint64_t>(esize) - 8;
+    const bool keep = length <= io::kMaxKeptNiftiExtension && length <= options.max_bytes;
+    io::NiftiExtension e;
+    e.code = ecode;
+    // In chunks, so that what is held never runs ahead of what the file actually delivered.
+    std::byte chunk[1 << 16];
+    for (std::uint64_t left = length; left > 0;) {
+      const auto n = static_cast<std::size_t>(std::min<std::uint64_t>(left, sizeof chunk));
+      read(chunk, n);
+      if (keep) e.data.append(reinterpret_cast<const char*>(chunk), n);
+      left -= n;
+    }
+    if (keep) out.push_back(std::move(e));
+  }
+}
+
+// Reads the extensions when `extensions` is given; otherwise they are skipped unparsed, as most readers do.
+Volume read_nifti_impl(const std::string& path, const ReadOptions& options,
+                       std::vector<io::NiftiExtension>* extensions) {
   io::InputFile file(path);
   unsigned char magic[2] = {0, 0};
   file.read_some(reinterpret_cast<std::byte*>(magic), 2);
@@ -256,11 +294,15 @@ Volume read_nifti_impl(const std::string& path, const ReadOptions& options) {
     throw InputError(path, "corrupt header: vox_offset " + std::to_string(vo));
   const auto vox_offset = static_cast<std::uint64_t>(vo);
 
-  Volume v;
   if (gz) {
     if (vox_offset - consumed > kMaxExtensionBytes)
       throw InputError(path, "vox_offset " + std::to_string(vox_offset) + " leaves implausibly large extensions");
     io::check_compressed_size(file.size(), vox_offset + bytes, path);
+  }
+  if (extensions) read_extensions(path, options, swap, vox_offset, consumed, read_header, *extensions);
+
+  Volume v;
+  if (gz) {
     z->skip(vox_offset - consumed, "NIfTI extensions");
     io::InflateSource source(*z, path);
     v = io::decode_voxels(source, type, swap != (std::endian::native == std::endian::big), grid, options, path);
@@ -332,10 +374,18 @@ void quaternion_of(const Mat3& ras_direction, double q[3], double& qfac) {
 }  // namespace
 
 Volume read_nifti(const std::string& path, const ReadOptions& options) {
-  return io::guarded(path, [&] { return read_nifti_impl(path, options); });
+  return io::guarded(path, [&] { return read_nifti_impl(path, options, nullptr); });
 }
 
 namespace io {
+
+NiftiContents read_nifti_contents(const std::string& path, const ReadOptions& options) {
+  return guarded(path, [&] {
+    NiftiContents c;
+    c.volume = read_nifti_impl(path, options, &c.extensions);
+    return c;
+  });
+}
 
 void write_nifti(const Volume& v, const std::string& path, bool gzip) {
   check_writable(v, path);

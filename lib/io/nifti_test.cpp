@@ -1,6 +1,7 @@
 #include <chrono>
 
 #include "io/gzip.h"
+#include "io/volume_io_detail.h"
 #include "io/volume_io.h"
 #include "io/volume_io_testing.h"
 
@@ -222,6 +223,68 @@ TEST(Nifti, ExtensionsAreSkipped) {
   expect_same_voxels(v, read_nifti(p));
   write_bytes(dir.file("ext.nii"), h + ext + raw_bytes(v));
   expect_same_voxels(v, read_nifti(dir.file("ext.nii")));
+}
+
+TEST(Nifti, ExtensionsAreReadWhenAskedFor) {
+  TempDir dir;
+  const Volume v = pattern_volume(ScalarType::UInt8);
+  for (bool be : {false, true}) {
+    SCOPED_TRACE(be ? "big endian" : "little endian");
+    Spec s = spec_for(v);
+    s.vox_offset = 352 + 32 + 16;
+    std::string h = nifti1_header(s, be);
+    h[348] = 1;
+    std::string ext;
+    append<int32_t>(ext, 32, be);
+    append<int32_t>(ext, 30, be);
+    ext += std::string("<LabelTable/>\0\0\0\0\0\0\0\0\0\0\0", 24);
+    append<int32_t>(ext, 16, be);
+    append<int32_t>(ext, 0, be);
+    ext += "12345678";
+    for (const char* name : {"ext.nii", "ext.nii.gz"}) {
+      SCOPED_TRACE(name);
+      const std::string bytes = h + ext + voxels(v, be);
+      write_bytes(dir.file(name), std::string(name).ends_with(".gz") ? gz(bytes) : bytes);
+      const io::NiftiContents c = io::read_nifti_contents(dir.file(name), {});
+      expect_same_voxels(v, c.volume);
+      ASSERT_EQ(c.extensions.size(), 2u);
+      EXPECT_EQ(c.extensions[0].code, 30);
+      EXPECT_EQ(c.extensions[0].data.substr(0, 13), "<LabelTable/>");
+      EXPECT_EQ(c.extensions[0].data.size(), 24u);
+      EXPECT_EQ(c.extensions[1].code, 0);
+      EXPECT_EQ(c.extensions[1].data, "12345678");
+    }
+  }
+  // No extension flag, or an esize of 0 (padding up to vox_offset): no extensions, the voxels read all the same.
+  Spec s = spec_for(v);
+  s.vox_offset = 352 + 16;
+  std::string h = nifti1_header(s, false);
+  write_bytes(dir.file("none.nii"), h + std::string(16, '\0') + raw_bytes(v));
+  EXPECT_TRUE(io::read_nifti_contents(dir.file("none.nii"), {}).extensions.empty());
+  h[348] = 1;
+  write_bytes(dir.file("none.nii"), h + std::string(16, '\0') + raw_bytes(v));
+  EXPECT_TRUE(io::read_nifti_contents(dir.file("none.nii"), {}).extensions.empty());
+}
+
+TEST(Nifti, CorruptExtensionsAreRefused) {
+  TempDir dir;
+  const Volume v = pattern_volume(ScalarType::UInt8);
+  Spec s = spec_for(v);
+  s.vox_offset = 352 + 32;
+  std::string h = nifti1_header(s, false);
+  h[348] = 1;
+  const std::string p = dir.file("bad.nii.gz");
+  for (int32_t esize : {48, 4, -16, 0x7fffffff}) {
+    SCOPED_TRACE(esize);
+    std::string ext;
+    append<int32_t>(ext, esize);
+    append<int32_t>(ext, 0);
+    ext += std::string(24, 'x');
+    write_bytes(p, gz(h + ext + raw_bytes(v)));
+    expect_input_error([&] { io::read_nifti_contents(p, {}); }, p, "does not fit between the header and vox_offset");
+    // The plain reader skips extensions unread, as before.
+    expect_same_voxels(v, read_nifti(p));
+  }
 }
 
 TEST(Nifti, ConcatenatedGzipMembersAreOneStream) {

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <map>
 #include <optional>
+#include <utility>
 
 #include "io/volume_io.h"
 #include "io/volume_io_detail.h"
@@ -19,6 +20,7 @@ using io::FileType;
 
 struct ParsedHeader {
   std::map<std::string, std::string> fields;  // by canonical name
+  std::map<std::string, std::string> key_values;  // "key:=value" lines, unescaped; a repeated key keeps its last value
   std::uint64_t data_offset = 0;        // where attached data begin
   bool ends_at_eof = false;             // no blank line: only a detached header may do that
 };
@@ -32,6 +34,21 @@ std::string canonical_field(const std::string& key) {
   if (key == "axismaxs") return "axis maxs";
   if (key == "centerings") return "centers";
   return key;
+}
+
+// Keys and values write a newline as backslash-n and a backslash as two, as teem does; nothing else is escaped.
+std::string unescape(std::string_view s) {
+  std::string out;
+  out.reserve(s.size());
+  for (std::size_t i = 0; i < s.size(); ++i) {
+    if (s[i] == '\\' && i + 1 < s.size() && (s[i + 1] == 'n' || s[i + 1] == '\\')) {
+      out += s[i + 1] == 'n' ? '\n' : '\\';
+      ++i;
+    } else {
+      out += s[i];
+    }
+  }
+  return out;
 }
 
 ParsedHeader parse_header(io::InputFile& file) {
@@ -68,7 +85,11 @@ ParsedHeader parse_header(io::InputFile& file) {
       break;
     }
     if (line.front() == '#') continue;
-    if (line.find(":=") != std::string_view::npos) continue;  // key/value pairs carry no geometry
+    if (const std::size_t sep = line.find(":="); sep != std::string_view::npos) {
+      // Key/value pairs carry no geometry, but segmentations keep their segments' names and colours in them.
+      h.key_values[unescape(line.substr(0, sep))] = unescape(line.substr(sep + 2));
+      continue;
+    }
     const std::size_t colon = line.find(':');
     if (colon == std::string_view::npos || colon == 0) {
       throw InputError(path, "line " + std::to_string(line_no) + " of the header is not 'field: value'");
@@ -178,7 +199,8 @@ void skip_lines(io::InputFile& file, int64_t lines) {
   }
 }
 
-Volume read_nrrd_impl(const std::string& path, const ReadOptions& options) {
+// `max_components`: how many samples the one non-spatial axis may have (1 for a scalar volume).
+io::NrrdContents read_nrrd_impl(const std::string& path, const ReadOptions& options, int64_t max_components) {
   io::InputFile header_file(path);
   const ParsedHeader h = parse_header(header_file);
 
@@ -218,13 +240,25 @@ Volume read_nrrd_impl(const std::string& path, const ReadOptions& options) {
                                  std::to_string(dimension));
   }
 
-  // The three spatial axes; a fourth may exist only as a single sample (a list or time axis of length 1).
+  std::vector<std::string> kinds;
+  if (const std::string* k = find(h, "kinds"))
+    for (std::string_view w : io::split_words(*k)) kinds.push_back(io::lower(w));
+  // Kinds of the wrong length say nothing reliable about the axes; they were always ignored, and still are.
+  if (static_cast<int64_t>(kinds.size()) != dimension) kinds.clear();
+
+  // The three spatial axes; one more may hold several samples (a segmentation's layers) when the caller takes
+  // components, any other only a single sample (a list or time axis of length 1).
   std::vector<int> spatial;
   if (directions) {
     for (int a = 0; a < dimension; ++a)
       if ((*directions)[a]) spatial.push_back(a);
   } else if (dimension == 3) {
     spatial = {0, 1, 2};
+  } else if (!kinds.empty() && std::count_if(kinds.begin(), kinds.end(), [](const std::string& k) {
+                                 return k == "domain" || k == "space";
+                               }) == 3) {
+    for (int a = 0; a < dimension; ++a)
+      if (kinds[a] == "domain" || kinds[a] == "space") spatial.push_back(a);
   } else if (dimension == 4) {
     // Without directions, any axis of one sample can go; the last and then the first are the usual ones.
     int drop = sizes[3] == 1 ? 3 : sizes[0] == 1 ? 0 : sizes[1] == 1 ? 1 : sizes[2] == 1 ? 2 : -1;
@@ -232,11 +266,25 @@ Volume read_nrrd_impl(const std::string& path, const ReadOptions& options) {
       if (a != drop) spatial.push_back(a);
   }
   if (spatial.size() != 3) throw InputError(path, std::to_string(dimension) + "-D image: only 3-D volumes are read");
+  int component_axis = -1;
   for (int a = 0; a < dimension; ++a) {
-    if (std::find(spatial.begin(), spatial.end(), a) == spatial.end() && sizes[a] != 1)
+    if (std::find(spatial.begin(), spatial.end(), a) != spatial.end() || sizes[a] == 1) continue;
+    if (max_components <= 1)
       throw InputError(path, "non-spatial axis " + std::to_string(a) + " of " + std::to_string(sizes[a]) +
-                                 " samples: only scalar 3-D volumes are read");
+                                 " samples: only scalar 3-D volumes are read" +
+                                 (h.key_values.count("Segment0_ID")
+                                      ? " (a layered 3D Slicer segmentation: vesegment import makes it one label "
+                                        "volume)"
+                                      : ""));
+    if (component_axis >= 0)
+      throw InputError(path, "non-spatial axes " + std::to_string(component_axis) + " and " + std::to_string(a) +
+                                 " both hold several samples: at most one is read");
+    component_axis = a;
   }
+  const int64_t components = component_axis >= 0 ? sizes[component_axis] : 1;
+  if (components > max_components)
+    throw InputError(path, "non-spatial axis " + std::to_string(component_axis) + " of " + std::to_string(components) +
+                               " samples: at most " + std::to_string(max_components) + " are read");
 
   Grid grid;
   for (int a = 0; a < 3; ++a) grid.size[a] = sizes[spatial[a]];
@@ -296,7 +344,38 @@ Volume read_nrrd_impl(const std::string& path, const ReadOptions& options) {
   if (byte_skip < -1) throw InputError(path, "byte skip below -1");
   if (byte_skip == -1 && gzip) throw InputError(path, "byte skip -1 is only allowed with raw encoding");
 
-  const std::uint64_t bytes = io::checked_byte_count(grid.size, io::file_type_size(type), options.max_bytes, path);
+  // The voxels of all components as one block, the component axis folded into the first: its byte count is
+  // checked before anything is allocated, and decoding fixes the byte order and narrows wide integers for all.
+  Grid block = grid;
+  if (__builtin_mul_overflow(block.size[0], components, &block.size[0])) throw InputError(path, "image sizes overflow");
+  const std::uint64_t bytes = io::checked_byte_count(block.size, io::file_type_size(type), options.max_bytes, path);
+
+  // One volume per sample of the component axis, gathered from the file's axis order.
+  const auto split_components = [&](Volume all) {
+    io::NrrdContents out;
+    out.key_values = h.key_values;
+    if (component_axis >= 0 && !kinds.empty()) out.component_kind = kinds[component_axis];
+    if (components == 1) {
+      all.grid() = grid;
+      out.components.push_back(std::move(all));
+      return out;
+    }
+    std::vector<int64_t> stride(static_cast<std::size_t>(dimension), 1);
+    for (int a = 1; a < dimension; ++a) stride[a] = stride[a - 1] * sizes[a - 1];
+    const int64_t si = stride[spatial[0]], sj = stride[spatial[1]], sk = stride[spatial[2]];
+    for (int64_t c = 0; c < components; ++c) {
+      Volume v(grid, all.type());
+      const int64_t base = c * stride[component_axis];
+      visit_scalars(std::as_const(all), [&](const auto* src) {
+        auto* dst = v.data<std::remove_const_t<std::remove_pointer_t<decltype(src)>>>();
+        for (int64_t k = 0; k < grid.size[2]; ++k)
+          for (int64_t j = 0; j < grid.size[1]; ++j)
+            for (int64_t i = 0; i < grid.size[0]; ++i) *dst++ = src[base + i * si + j * sj + k * sk];
+      });
+      out.components.push_back(std::move(v));
+    }
+    return out;
+  };
 
   std::unique_ptr<io::InputFile> detached;
   io::InputFile* data = &header_file;
@@ -319,7 +398,7 @@ Volume read_nrrd_impl(const std::string& path, const ReadOptions& options) {
     InflateStream z(data->reader(), data_path);
     z.skip(static_cast<std::uint64_t>(byte_skip), "byte skip");
     io::InflateSource source(z, data_path);
-    return io::decode_voxels(source, type, big_endian, grid, options, data_path);
+    return split_components(io::decode_voxels(source, type, big_endian, block, options, data_path));
   }
   if (byte_skip == -1) {
     if (data->remaining() < bytes) {
@@ -331,7 +410,7 @@ Volume read_nrrd_impl(const std::string& path, const ReadOptions& options) {
     data->seek(data->position() + static_cast<std::uint64_t>(byte_skip));
   }
   io::RawSource source(*data, bytes, true);
-  return io::decode_voxels(source, type, big_endian, grid, options, data_path);
+  return split_components(io::decode_voxels(source, type, big_endian, block, options, data_path));
 }
 
 std::string number(double v) {
@@ -362,10 +441,14 @@ const char* nrrd_type_name(ScalarType t) {
 }  // namespace
 
 Volume read_nrrd(const std::string& path, const ReadOptions& options) {
-  return io::guarded(path, [&] { return read_nrrd_impl(path, options); });
+  return io::guarded(path, [&] { return std::move(read_nrrd_impl(path, options, 1).components.front()); });
 }
 
 namespace io {
+
+NrrdContents read_nrrd_contents(const std::string& path, const ReadOptions& options, int64_t max_components) {
+  return guarded(path, [&] { return read_nrrd_impl(path, options, std::max<int64_t>(1, max_components)); });
+}
 
 void write_nrrd(const Volume& v, const std::string& path) {
   check_writable(v, path);

@@ -1,4 +1,5 @@
 #include "io/gzip.h"
+#include "io/volume_io_detail.h"
 #include "io/volume_io.h"
 #include "io/volume_io_testing.h"
 
@@ -175,6 +176,74 @@ TEST(Nrrd, FourthAxisOfOneSampleIsAccepted) {
   h5.replace(h5.find("dimension: 3"), 12, "dimension: 4");
   write_bytes(p, h5 + "\n" + raw_bytes(v) + raw_bytes(v));
   expect_input_error([&] { read_nrrd(p); }, p, "non-spatial axis 0 of 2 samples");
+}
+
+TEST(Nrrd, KeyValuePairsAreKeptAndUnescaped) {
+  TempDir dir;
+  const Volume v = small_volume(ScalarType::UInt8);
+  const std::string p = dir.file("kv.nrrd");
+  // teem writes a newline as backslash-n and a backslash as two; a value may hold ':' and ":=" itself.
+  write_bytes(p, header("uchar", "raw", "Segment0_Name:=a:=b \\\\ c\\nd\nempty:=\nrepeated:=1\nrepeated:=2\n") + "\n" +
+                     raw_bytes(v));
+  const io::NrrdContents c = io::read_nrrd_contents(p, {}, 1);
+  EXPECT_EQ(c.key_values.at("Segment0_Name"), "a:=b \\ c\nd");
+  EXPECT_EQ(c.key_values.at("empty"), "");
+  EXPECT_EQ(c.key_values.at("repeated"), "2");
+  ASSERT_EQ(c.components.size(), 1u);
+  expect_same_voxels(v, c.components[0]);
+  expect_same_voxels(v, read_nrrd(p));  // and read_nrrd reads the same file as before
+}
+
+TEST(Nrrd, ComponentsOfOneNonSpatialAxisAreSplit) {
+  TempDir dir;
+  const Volume a = small_volume(ScalarType::Int16), b = pattern_volume(ScalarType::Int16, a.grid());
+  const std::string p = dir.file("c.nrrd");
+  // The non-spatial axis first (interleaved, as Slicer's layers) and last (one block after the other).
+  std::string first;
+  for (int64_t i = 0; i < a.grid().voxel_count(); ++i) {
+    append<int16_t>(first, a.data<int16_t>()[i]);
+    append<int16_t>(first, static_cast<int16_t>(-b.data<int16_t>()[i] / 2));
+  }
+  std::string h = header("short", "gzip", "endian: little\n",
+                         "space: left-posterior-superior\nsizes: 2 4 3 2\n"
+                         "space directions: none (0.5,0,0) (0,-0.75,0) (0,0,-2.5)\nspace origin: (10,-20,30.5)\n");
+  h.replace(h.find("dimension: 3"), 12, "dimension: 4");
+  h.replace(h.find("kinds: domain domain domain"), 27, "kinds: list domain domain domain");
+  write_bytes(p, h + "\n" + gz(first));
+  io::NrrdContents c = io::read_nrrd_contents(p, {}, 4);
+  ASSERT_EQ(c.components.size(), 2u);
+  EXPECT_EQ(c.component_kind, "list");
+  expect_same_voxels(a, c.components[0]);
+  for (int64_t i = 0; i < a.grid().voxel_count(); ++i)
+    ASSERT_EQ(c.components[1].data<int16_t>()[i], static_cast<int16_t>(-b.data<int16_t>()[i] / 2));
+  expect_same_geometry(a.grid(), c.components[1].grid(), 1e-12);
+  expect_input_error([&] { io::read_nrrd_contents(p, {}, 1); }, p, "non-spatial axis 0 of 2 samples");
+  expect_input_error([&] { read_nrrd(p); }, p, "non-spatial axis 0 of 2 samples");
+
+  // Last, and told apart by kinds alone (no space directions).
+  std::string h2 = header("short", "raw", "endian: little\n", "sizes: 4 3 2 2\n");
+  h2.replace(h2.find("dimension: 3"), 12, "dimension: 4");
+  h2.replace(h2.find("kinds: domain domain domain"), 27, "kinds: domain domain domain list");
+  write_bytes(p, h2 + "\n" + raw_bytes(a) + raw_bytes(b));
+  c = io::read_nrrd_contents(p, {}, 2);
+  ASSERT_EQ(c.components.size(), 2u);
+  expect_same_voxels(a, c.components[0]);
+  expect_same_voxels(b, c.components[1]);
+  expect_input_error([&] { io::read_nrrd_contents(p, {}, 1); }, p, "non-spatial axis 3 of 2 samples");
+
+  // Three samples where two are allowed; two axes of several samples; kinds of the wrong length, ignored.
+  std::string h3 = h2;
+  h3.replace(h3.find("sizes: 4 3 2 2"), 14, "sizes: 4 3 2 3");
+  write_bytes(p, h3 + "\n" + raw_bytes(a) + raw_bytes(b) + raw_bytes(a));
+  expect_input_error([&] { io::read_nrrd_contents(p, {}, 2); }, p, "at most 2 are read");
+  std::string h4 = header("short", "raw", "endian: little\n", "sizes: 2 4 3 2 2\n");
+  h4.replace(h4.find("dimension: 3"), 12, "dimension: 5");
+  h4.replace(h4.find("kinds: domain domain domain"), 27, "kinds: list domain domain domain list");
+  write_bytes(p, h4 + "\n" + raw_bytes(a) + raw_bytes(b) + raw_bytes(a) + raw_bytes(b));
+  expect_input_error([&] { io::read_nrrd_contents(p, {}, 8); }, p, "both hold several samples");
+  h4.replace(h4.find("kinds: list domain domain domain list"), 37, "kinds: list domain");
+  write_bytes(p, h4 + "\n" + raw_bytes(a) + raw_bytes(b) + raw_bytes(a) + raw_bytes(b));
+  expect_input_error([&] { io::read_nrrd_contents(p, {}, 8); }, p, "5-D image: only 3-D volumes are read");
 }
 
 TEST(Nrrd, TestDataVolumes) {

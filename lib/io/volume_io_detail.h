@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <exception>
+#include <map>
 #include <new>
 #include <memory>
 #include <optional>
@@ -153,6 +154,32 @@ decltype(auto) guarded(const std::string& path, F&& f) {
     throw InputError(path, e.what());
   }
 }
+
+// A NRRD file with what read_nrrd leaves out: its key/value pairs and the samples of one non-spatial axis.
+struct NrrdContents {
+  std::vector<Volume> components;  // one volume a sample of the non-spatial axis; one for a scalar volume
+  std::map<std::string, std::string> key_values;  // "key:=value" lines, unescaped; a repeated key keeps the last
+  std::string component_kind;                     // that axis's kind ("list"), when the header gives kinds
+};
+// As read_nrrd, but one non-spatial axis may hold up to `max_components` samples (3D Slicer's layered
+// segmentations put their layers first, "kinds: list domain domain domain"). Without space directions, kinds tell
+// the spatial axes. The samples are decoded as one block (max_bytes bounds it) and then split, so for a moment
+// they take twice their size.
+NrrdContents read_nrrd_contents(const std::string& path, const ReadOptions& options, int64_t max_components);
+
+// A NIfTI file with its header extensions (NIfTI-1 section 'extensions': esize, ecode, then esize - 8 bytes).
+struct NiftiExtension {
+  int32_t code = 0;  // ecode: 0 unknown, 30 Caret, ...
+  std::string data;  // the esize - 8 bytes after the code, padding included
+};
+struct NiftiContents {
+  Volume volume;
+  std::vector<NiftiExtension> extensions;
+};
+// Extensions are bounded: each must fit before vox_offset, and those of more than kMaxKeptNiftiExtension bytes are
+// skipped unread.
+constexpr std::size_t kMaxKeptNiftiExtension = 16u << 20;
+NiftiContents read_nifti_contents(const std::string& path, const ReadOptions& options);
 
 // The per-format writers behind write_volume.
 void write_nrrd(const Volume& v, const std::string& path);
