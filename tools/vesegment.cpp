@@ -9,9 +9,10 @@ using namespace vesegment;
 
 constexpr const char* kDescription = R"(Segments a CT scan into objects that can each be rendered with their own threshold
 (paper section 4). Label volumes are uint8 when the labels fit, else uint16, on the input's grid; the output
-format follows the extension (.nrrd gzip, .nii.gz, .nii, .mha). --report writes JSON: per label its voxels,
-volume in ml and bounding box, plus wall and CPU time and peak memory. Exit codes: 0 done, 1 bad input (the
-message names the file), 2 wrong command line, 130 interrupted. Nothing is written when a run fails.)";
+format follows the extension (.nrrd gzip, .nii.gz, .nii, .mha; .seg.nrrd is 3D Slicer's segmentation, with the
+objects' names and colours). --report writes JSON: per label its voxels, volume in ml and bounding box, plus wall
+and CPU time and peak memory. Exit codes: 0 done, 1 bad input (the message names the file), 2 wrong command line,
+130 interrupted. Nothing is written when a run fails.)";
 
 // --- grow -------------------------------------------------------------------------------------------------------
 
@@ -241,7 +242,12 @@ void run_merge(const MergeArgs& a) {
   std::vector<const ve::Volume*> ptrs;
   for (const auto& v : volumes) ptrs.push_back(&v);
   const ve::MergeResult r = ve::merge_labels(sources, ptrs, names);
-  ve::write_volume(r.labels, a.output);
+  // .seg.nrrd: Slicer's file, which shows the objects with their names and colours.
+  if (ve::is_slicer_segmentation_path(a.output)) {
+    ve::write_slicer_segmentation(ve::merged_segmentation(r, !names.empty()), a.output);
+  } else {
+    ve::write_volume(r.labels, a.output);
+  }
   ve::write_file_atomically(side, ve::merge_names_json(r).dump(2) + "\n");
   json rep = ve::merge_names_json(r);
   rep["command"] = "merge";
@@ -353,9 +359,10 @@ int main(int argc, char** argv) {
 
   MergeArgs ra;
   auto* mg = app.add_subcommand("merge", "Several label volumes into one scene label volume: source i becomes "
-                                         "label i, earlier sources win overlaps; names go to <output>.json");
+                                         "label i, earlier sources win overlaps; names and colours go to "
+                                         "<output>.json, and into the file itself for a .seg.nrrd (3D Slicer)");
   mg->add_option("sources", ra.sources, "file.nrrd:label (or file.nrrd for every non-zero voxel)")->required();
-  mg->add_option("--output", ra.output, "scene label volume")->required();
+  mg->add_option("--output", ra.output, "scene label volume (.seg.nrrd: 3D Slicer's segmentation)")->required();
   mg->add_option("--names", ra.names, "comma-separated names, one per source");
   mg->add_option("--report", ra.report, "JSON report");
 
@@ -375,6 +382,7 @@ int main(int argc, char** argv) {
   fd->add_option("--report", fa.report, "JSON report (the threshold conventions)");
 
   const auto evaluation = add_evaluation_commands(app);
+  const auto import = add_import_commands(app);
 
   return ve::run_tool(app, argc, argv, [&] {
     if (grow->parsed()) run_grow(ga);
@@ -383,5 +391,6 @@ int main(int argc, char** argv) {
     if (mg->parsed()) run_merge(ra);
     if (fd->parsed()) run_field(fa);
     evaluation();
+    import();
   });
 }

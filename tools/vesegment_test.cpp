@@ -10,6 +10,9 @@
 #include <sstream>
 #include <string>
 
+#include "io/segmentation_io.h"
+#include "io/segmentation_testing.h"
+#include "render/scene.h"
 #include "segment/segmentation_report.h"
 #include "io/volume_io.h"
 
@@ -226,6 +229,139 @@ TEST_F(Vesegment, MergeWritesLabelsAndNames) {
   EXPECT_NE(r.err.find(path("a.nrrd")), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(path("other.nrrd")));
   EXPECT_FALSE(fs::exists(path("other.json")));
+}
+
+// TotalSegmentator's masks of the chest CT as its output folder: imported, each mask's voxels exactly, under its name
+// and in its colour, in the label volume, the names file, the .seg.nrrd Slicer opens and the scene.
+TEST_F(Vesegment, ImportTotalSegmentatorFolderGivesTheMasksWithNamesAndColours) {
+  const std::vector<std::string> structures = {"aorta", "brachiocephalic_trunk", "common_carotid_artery_left",
+                                               "subclavian_artery_left"};
+  fs::create_directories(path("ts"));
+  for (const auto& s : structures)
+    fs::copy_file(std::string(VE_TESTDATA_DIR) + "/chest-cta/ref-" + s + ".nii.gz", path("ts/" + s + ".nii.gz"));
+  write("ts/statistics.json", "{}");
+  Outcome r = run("import --input " + path("ts") + " --reference " + kCt + " --output " + path("labels.seg.nrrd") +
+                  " --scene-json " + path("scene.json") + " --report " + path("report.json"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const ve::Segmentation seg = ve::read_segmentation(path("labels.seg.nrrd"));
+  const auto names = nlohmann::json::parse(slurp(path("labels.json")));
+  const ve::Scene scene = ve::read_scene(path("scene.json"));
+  ASSERT_EQ(seg.segments.size(), 4u);
+  ASSERT_EQ(names["labels"].size(), 4u);
+  ASSERT_EQ(scene.surfaces.size(), 4u);
+  const ve::Volume ct = ve::read_volume(kCt);
+  EXPECT_TRUE(seg.grid().same_geometry(ct.grid(), 1e-9));
+  for (std::size_t s = 0; s < 4; ++s) {
+    SCOPED_TRACE(structures[s]);
+    const ve::Volume mask =
+        ve::read_volume(std::string(VE_TESTDATA_DIR) + "/chest-cta/ref-" + structures[s] + ".nii.gz");
+    ve::testing::expect_same_mask(seg.mask(s), mask);
+    EXPECT_EQ(seg.segments[s].name, structures[s]);
+    EXPECT_EQ(names["labels"][s]["name"], structures[s]);
+    EXPECT_EQ(names["labels"][s]["label"], s + 1);
+    EXPECT_EQ(names["labels"][s]["voxels"], ve::testing::count_of(mask));
+    EXPECT_EQ(scene.surfaces[s].name, structures[s]);
+    EXPECT_EQ(scene.surfaces[s].object, s + 1);
+    for (int c = 0; c < 3; ++c) {
+      EXPECT_NEAR(scene.surfaces[s].color[c], seg.segments[s].color[c], 1e-6);
+      EXPECT_NEAR(names["labels"][s]["color"][c].get<double>(), seg.segments[s].color[c], 1e-6);
+    }
+  }
+  EXPECT_NEAR(scene.surfaces[0].color[0], 224 / 255.0, 1e-6);  // Slicer's aorta red
+  const auto rep = nlohmann::json::parse(slurp(path("report.json")));
+  EXPECT_EQ(rep["format"], "totalsegmentator-folder");
+
+  // --structures picks and orders; a plain label volume, readable by the octree builder, with the same names file.
+  r = run("import --input " + path("ts") + " --structures subclavian_artery_left,aorta --reference " + kCt +
+          " --output " + path("two.nrrd"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const ve::Volume two = ve::read_volume(path("two.nrrd"));
+  ve::testing::expect_same_mask(ve::testing::mask_of(two, 2),
+                                ve::read_volume(std::string(VE_TESTDATA_DIR) + "/chest-cta/ref-aorta.nii.gz"));
+  EXPECT_EQ(nlohmann::json::parse(slurp(path("two.json")))["labels"][0]["name"], "subclavian_artery_left");
+
+  // Refusals: another grid, a structure the folder lacks, more segments than a scene holds.
+  r = run("import --input " + path("ts") + " --reference " + std::string(VE_TESTDATA_DIR) + "/head-ct/ct.nrrd" +
+          " --output " + path("o.nrrd"));
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("lies on another grid"), std::string::npos) << r.err;
+  r = run("import --input " + path("ts") + " --structures liver --reference " + kCt + " --output " + path("o.nrrd"));
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("has no liver.nii.gz"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(path("o.nrrd")));
+  EXPECT_FALSE(fs::exists(path("o.json")));
+}
+
+// A layered .seg.nrrd with overlapping segments, and TotalSegmentator's multilabel file, on the chest CT's grid.
+TEST_F(Vesegment, ImportLayeredSlicerFileAndMultilabelFile) {
+  const ve::Volume aorta = ve::read_volume(kAorta);
+  const ve::Grid& g = aorta.grid();
+  ve::Segmentation seg;
+  seg.layers = {aorta.converted(ve::ScalarType::UInt8), ve::Volume(g, ve::ScalarType::UInt8)};
+  int64_t shared = 0, ball = 0;
+  for (int64_t k = 0; k < g.size[2]; ++k)
+    for (int64_t j = 0; j < g.size[1]; ++j)
+      for (int64_t i = 0; i < g.size[0]; ++i)
+        if (std::hypot(i - 60.0, j - 60.0, k - 100.0) < 12) {
+          seg.layers[1].set_value(g.linear_index(i, j, k), 1);
+          ++ball;
+          shared += aorta.value(i, j, k) != 0;
+        }
+  ASSERT_GT(shared, 0);
+  seg.segments = {ve::testing::make_segment("Segment_1", "aorta", 1, 0, {0.9f, 0.2f, 0.1f}),
+                  ve::testing::make_segment("Segment_2", "tumour", 1, 1, {0.2f, 0.9f, 0.3f})};
+  ve::write_slicer_segmentation(seg, path("in.seg.nrrd"));
+  Outcome r = run("import --input " + path("in.seg.nrrd") + " --reference " + kCt + " --output " + path("flat.nrrd") +
+                  " --scene-json " + path("scene.json"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  // The tumour, listed second, keeps what it does not share; the file's colours reach the scene.
+  EXPECT_NE(r.err.find("'tumour' overlaps earlier ones and keeps " + std::to_string(ball - shared)), std::string::npos)
+      << r.err;
+  const auto names = nlohmann::json::parse(slurp(path("flat.json")));
+  EXPECT_EQ(names["labels"][1]["overlapped_by_earlier"], shared);
+  EXPECT_EQ(names["labels"][1]["source_layer"], 1);
+  EXPECT_NEAR(ve::read_scene(path("scene.json")).surfaces[1].color[1], 0.9, 1e-6);
+  // With the tumour first it keeps all its voxels.
+  r = run("import --input " + path("in.seg.nrrd") + " --structures tumour,aorta --reference " + kCt + " --output " +
+          path("flat2.nrrd"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  ve::testing::expect_same_mask(ve::testing::mask_of(ve::read_volume(path("flat2.nrrd")), 1), seg.mask(1));
+
+  // TotalSegmentator's --ml file: the aorta as label 52 with its name in the header extension.
+  ve::Volume ml = aorta.converted(ve::ScalarType::UInt8);
+  for (int64_t i = 0; i < g.voxel_count(); ++i) ml.set_value(i, ml.value(i) != 0 ? 52 : 0);
+  ve::write_volume(ml, path("plain.nii"));
+  const std::string table = ve::testing::caret_label_table({{7, "aorta_typo"}, {52, "aorta"}});
+  write("ml.nii", ve::testing::with_nifti_extension(slurp(path("plain.nii")), 0, table));
+  r = run("import --ml --input " + path("ml.nii") + " --reference " + kCt + " --output " + path("ml.seg.nrrd"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("left out: aorta_typo"), std::string::npos) << r.err;
+  const ve::Segmentation back = ve::read_segmentation(path("ml.seg.nrrd"));
+  ASSERT_EQ(back.segments.size(), 1u);
+  EXPECT_EQ(back.segments[0].name, "aorta");
+  EXPECT_EQ(back.segments[0].label, 52u);
+  ve::testing::expect_same_mask(back.mask(0), aorta);
+}
+
+TEST_F(Vesegment, MergeWritesSlicersSegmentationWithNamesAndColours) {
+  ve::Grid g;
+  g.size = {6, 5, 4};
+  ve::Volume a(g, ve::ScalarType::UInt8);
+  a.set_value(3, 1);
+  a.set_value(8, 2);
+  ve::write_volume(a, path("a.nrrd"));
+  const Outcome r = run("merge " + path("a.nrrd") + ":1 " + path("a.nrrd") + ":2 --names aorta,tumour --output " +
+                        path("scene.seg.nrrd"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::string header = ve::testing::nrrd_header(path("scene.seg.nrrd"));
+  EXPECT_NE(header.find("Segment0_Name:=aorta\n"), std::string::npos) << header;
+  EXPECT_NE(header.find("Segment0_Color:=0.878431 0.380392 0.298039\n"), std::string::npos) << header;
+  EXPECT_NE(header.find("Segment1_Name:=tumour\n"), std::string::npos) << header;
+  const ve::Segmentation seg = ve::read_segmentation(path("scene.seg.nrrd"));
+  EXPECT_EQ(seg.voxel_count(1), 1);
+  EXPECT_EQ(ve::read_volume(path("scene.seg.nrrd")).value(8), 2);
+  const auto names = nlohmann::json::parse(slurp(path("scene.json")));
+  EXPECT_NEAR(names["labels"][0]["color"][0].get<double>(), 224 / 255.0, 1e-6);
 }
 
 TEST_F(Vesegment, FieldWritesLiftAndSdfWithTheirConventions) {

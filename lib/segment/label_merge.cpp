@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
 
 #include "core/error.h"
+#include "io/segment_colors.h"
 
 namespace ve {
 
@@ -78,7 +80,7 @@ MergeResult merge_labels(const std::vector<MergeSource>& sources, const std::vec
 
 std::string names_side_file(const std::string& output) {
   std::string base = output;
-  for (const char* ext : {".nii.gz", ".nrrd", ".nii", ".mha", ".nhdr", ".mhd"}) {
+  for (const char* ext : {".seg.nrrd", ".nii.gz", ".nrrd", ".nii", ".mha", ".nhdr", ".mhd"}) {
     const std::string e(ext);
     if (base.size() > e.size() && base.compare(base.size() - e.size(), e.size(), e) == 0) {
       base.resize(base.size() - e.size());
@@ -90,14 +92,34 @@ std::string names_side_file(const std::string& output) {
 
 nlohmann::json merge_names_json(const MergeResult& result) {
   nlohmann::json labels = nlohmann::json::array();
-  for (const auto& e : result.entries)
+  for (const auto& e : result.entries) {
+    nlohmann::json color = nlohmann::json::array();
+    for (float c : segment_color(e.name)) color.push_back(std::round(static_cast<double>(c) * 1e6) / 1e6);
     labels.push_back({{"label", e.label},
                       {"name", e.name},
+                      {"color", color},
                       {"source", e.source.path},
                       {"source_label", e.source.label == 0 ? nlohmann::json("any") : nlohmann::json(e.source.label)},
                       {"voxels", e.voxels},
                       {"overlapped_by_earlier", e.overlapped}});
+  }
   return {{"labels", labels}};
+}
+
+Segmentation merged_segmentation(const MergeResult& result, bool names_given) {
+  Segmentation seg;
+  seg.layers.push_back(result.labels);
+  for (const auto& e : result.entries) {
+    Segment s;
+    s.id = "Segment_" + std::to_string(e.label);
+    s.name = e.name;
+    s.label = e.label;
+    s.color = segment_color(e.name);
+    s.color_auto_generated = true;
+    s.name_auto_generated = !names_given;
+    seg.segments.push_back(std::move(s));
+  }
+  return seg;
 }
 
 }  // namespace ve

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "core/volume.h"
+#include "io/segmentation_io.h"
 
 namespace ve {
 
@@ -36,8 +37,12 @@ struct MergeResult {
 MergeResult merge_labels(const std::vector<MergeSource>& sources, const std::vector<const Volume*>& volumes,
                          const std::vector<std::string>& names);
 
-// The side file beside the output: scene-labels.nrrd -> scene-labels.json, x.nii.gz -> x.json.
+// The side file beside the output: scene-labels.nrrd -> scene-labels.json, x.nii.gz -> x.json, x.seg.nrrd -> x.json.
 std::string names_side_file(const std::string& output);
+// {"labels": [{"label": 1, "name": "aorta", "color": [r, g, b], "source": ..., "source_label": ..., "voxels": ...,
+// "overlapped_by_earlier": ...}]}: what a scene takes its names and colours from. Colours from segment_color().
 nlohmann::json merge_names_json(const MergeResult& result);
+// The merged labels as a one-layer segmentation (Segment_<label> IDs, colours from segment_color()), for .seg.nrrd.
+Segmentation merged_segmentation(const MergeResult& result, bool names_given);
 
 }  // namespace ve

@@ -17,6 +17,7 @@ TEST(LabelMerge, ParsesSources) {
   EXPECT_THROW(parse_merge_source(":2"), UsageError);
   EXPECT_EQ(names_side_file("out/scene-labels.nrrd"), "out/scene-labels.json");
   EXPECT_EQ(names_side_file("x.nii.gz"), "x.json");
+  EXPECT_EQ(names_side_file("out/labels.seg.nrrd"), "out/labels.json");
 }
 
 TEST(LabelMerge, EarlierSourcesWinAndNamesFollow) {
@@ -37,6 +38,15 @@ TEST(LabelMerge, EarlierSourcesWinAndNamesFollow) {
   const auto j = merge_names_json(r);
   EXPECT_EQ(j["labels"][1]["name"], "tumour");
   EXPECT_EQ(j["labels"][1]["source_label"], 7);
+  // The colours a scene takes: Slicer's aorta red for the aorta, the name's own hue for the tumour.
+  EXPECT_NEAR(j["labels"][0]["color"][0].get<double>(), 224 / 255.0, 1e-6);
+  EXPECT_NEAR(j["labels"][0]["color"][1].get<double>(), 97 / 255.0, 1e-6);
+  EXPECT_EQ(j["labels"][1]["color"].size(), 3u);
+  const Segmentation seg = merged_segmentation(r, true);
+  ASSERT_EQ(seg.segments.size(), 2u);
+  EXPECT_EQ(seg.segments[1].name, "tumour");
+  EXPECT_EQ(seg.segments[1].label, 2u);
+  EXPECT_EQ(seg.voxel_count(1), 1);
 }
 
 TEST(LabelMerge, RefusesMissingLabelsAndOtherGrids) {

@@ -27,6 +27,7 @@
 #pragma GCC diagnostic ignored "-Wexceptions"
 #include "tool_main.h"
 #pragma GCC diagnostic pop
+#include "io/segmentation_io.h"
 #include "io/volume_io.h"
 #include "segment/watershed.h"
 #include <functional>
@@ -122,5 +123,8 @@ struct Phases {
 
 // synth, sweep and dice: evaluation subcommands for the tests and the stability study (evaluation.cpp).
 std::function<void()> add_evaluation_commands(CLI::App& app);
+// import: segmentations made elsewhere (3D Slicer, TotalSegmentator, label map and names) into a scene's labels
+// (import.cpp).
+std::function<void()> add_import_commands(CLI::App& app);
 
 }  // namespace vesegment
