@@ -28,6 +28,7 @@
 #pragma GCC diagnostic ignored "-Wexceptions"
 #include "tool_main.h"
 #pragma GCC diagnostic pop
+#include "io/segmentation_io.h"
 #include "io/volume_io.h"
 #include "segment/watershed.h"
 #include <functional>
@@ -126,5 +127,8 @@ struct Phases {
 std::function<void()> add_evaluation_commands(CLI::App& app);
 // airway: the airway tree without a seed (airway.cpp).
 std::function<void()> add_airway_commands(CLI::App& app);
+// import: segmentations made elsewhere (3D Slicer, TotalSegmentator, label map and names) into a scene's labels
+// (import.cpp).
+std::function<void()> add_import_commands(CLI::App& app);
 
 }  // namespace vesegment
