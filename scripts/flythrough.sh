@@ -2,13 +2,16 @@
 # A fly-through of any chest CT, with no per-scan code: the airway found and segmented, a camera path down it, the
 # background objects, the octree, the render, a contact sheet and a video (ffmpeg).
 #
-#   scripts/flythrough.sh --ct SCAN [--to carina|left|right|end|X,Y,Z] [--return] [--frames N] [--size WxH]
-#                         [--output DIR] [--build DIR] [--threads T] [--demo]
+#   scripts/flythrough.sh --ct SCAN [--segmentation SEG [--structures a,b,...] [--ml]] [--to carina|left|right|
+#                         end|X,Y,Z] [--return] [--frames N] [--size WxH] [--output DIR] [--build DIR] [--threads T]
+#                         [--demo]
 #
-# SCAN: a volume file (NIfTI, NRRD, MetaImage) or a DICOM series folder. --demo: the bundled chest-cta, 24 frames of
-# 384x384 (what `make demo` runs). Outputs in --output (default out/flythrough): airway.nrrd and airway.json (the
-# landmarks), path.json, scene-labels.nrrd, scene.veoct, both.json (the scene), frames/frame_NNNN.png,
-# rays/rays_NNNN.png, stats.json, contact-sheet.png, flythrough.mp4. Exit 1 when the scan shows no airway.
+# SCAN: a volume file (NIfTI, NRRD, MetaImage) or a DICOM series folder. SEG: the background objects from a
+# segmentation made elsewhere, with its names and colours (vesegment import), instead of competitive growing.
+# --demo: the bundled chest-cta, 24 frames of 384x384 (what `make demo` runs). Outputs in --output (default
+# out/flythrough): airway.nrrd and airway.json (the landmarks), path.json, scene-labels.nrrd, scene.veoct, both.json
+# (the scene), frames/frame_NNNN.png, rays/rays_NNNN.png, stats.json, contact-sheet.png, flythrough.mp4. Exit 1 when
+# the scan shows no airway.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 build=$here/build
@@ -19,18 +22,21 @@ threads=0
 ct=
 to=carina
 back=()
+scene_args=()
 while [[ $# -gt 0 ]]; do
   case $1 in
     --demo) frames=24; size=384x384; ct=${ct:-$here/testdata/chest-cta/ct.nii.gz} ;;
     --ct) ct=$2; shift ;;
     --to) to=$2; shift ;;
     --return) back=(--return) ;;
+    --segmentation|--structures) scene_args+=("$1" "$2"); shift ;;
+    --ml) scene_args+=(--ml) ;;
     --build) build=$(cd "$2" && pwd); shift ;;
     --output) out=$2; shift ;;
     --frames) frames=$2; shift ;;
     --size) size=$2; shift ;;
     --threads) threads=$2; shift ;;
-    -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,14p' "$0"; exit 0 ;;
     *) echo "flythrough.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
   shift
@@ -43,7 +49,7 @@ step() { printf '== %s\n' "$*" >&2; }
 t0=$(date +%s.%N)
 
 step "airway, camera path, background objects, octree (scripts/prepare-scene.sh)"
-"$here/scripts/prepare-scene.sh" "$ct" "$out" "$frames" "$build" --to "$to" "${back[@]}"
+"$here/scripts/prepare-scene.sh" "$ct" "$out" "$frames" "$build" --to "$to" "${back[@]}" "${scene_args[@]}"
 scan=$(ls -d "$out"/ct* | head -1)
 
 step "render $frames frames of $size"

@@ -5,6 +5,10 @@
 # (surface only, background objects only, surface semi-transparent over the background).
 #
 #   scripts/prepare-scene.sh SCAN OUTDIR [FRAMES] [BUILD] [--to carina|left|right|end|X,Y,Z] [--return]
+#                            [--segmentation SEG [--structures a,b,...] [--ml]]
+#
+# --segmentation: the background objects from a segmentation made elsewhere, with its names and colours (a 3D
+# Slicer .seg.nrrd, a TotalSegmentator folder or --ml file, a label map; see vesegment import), instead of growing.
 #
 # SCAN is a volume file or DICOM folder; `chest-cta` and `lidc` name the bundled scans. Thresholds follow the scan's
 # values: Hounsfield units (the wall at -500, objects grown from 300 down to 150), or a display-windowed scan (air at
@@ -17,11 +21,16 @@ here=$(cd "$(dirname "$0")/.." && pwd)
 positional=()
 to=carina
 back=()
+segmentation=
+import_args=()
 while [[ $# -gt 0 ]]; do
   case $1 in
     --to) to=$2; shift ;;
+    --segmentation) segmentation=$2; shift ;;
+    --structures) import_args+=(--structures "$2"); shift ;;
+    --ml) import_args+=(--ml) ;;
     --return) back=(--return) ;;
-    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,19p' "$0"; exit 0 ;;
     *) positional+=("$1") ;;
   esac
   shift
@@ -62,11 +71,19 @@ else:
     print(f(0.08), f(0.63), f(0.43), f(0.47))
 PY
 )
-step=$(python3 -c "print(round(($start - $stop) / 15, 3))")
-# 26-connected, so that an object takes every voxel above its level that a cell shares with it: its label then
-# ends where the scan is below the threshold, and its surface is the scan's own iso-surface, not the mask's.
-"$bin/vesegment" grow --input "$scan" --start "$start" --stop "$stop" --step "$step" --objects 3 --connectivity 26 \
-  --output "$out/scene-labels.nrrd" --report "$out/grow-report.json"
+if [[ -n $segmentation ]]; then
+  # Shown at the objects' level, the scan's iso-surface inside each segment. (--refine would move each mask onto that
+  # iso-contour; on TotalSegmentator's aorta it takes the mask-drawn pixels from 19.9 % to 6.7 %, but where a vessel
+  # runs into a bright neighbour the refined band's edge draws speckles instead, so it is left to the user.)
+  "$bin/vesegment" import --input "$segmentation" --reference "$scan" "${import_args[@]}" --threshold "$object" \
+    --output "$out/scene-labels.nrrd" --scene-json "$out/imported-scene.json" --report "$out/import-report.json"
+else
+  step=$(python3 -c "print(round(($start - $stop) / 15, 3))")
+  # 26-connected, so that an object takes every voxel above its level that a cell shares with it: its label then
+  # ends where the scan is below the threshold, and its surface is the scan's own iso-surface, not the mask's.
+  "$bin/vesegment" grow --input "$scan" --start "$start" --stop "$stop" --step "$step" --objects 3 --connectivity 26 \
+    --output "$out/scene-labels.nrrd" --report "$out/grow-report.json"
+fi
 name=$(basename "$scan")
 ln -sfn "$(cd "$(dirname "$scan")" && pwd)/$name" "$out/ct$( [[ -d $scan ]] && echo "" || echo ".${name#*.}")"
 "$bin/vebuild-octree" --volume "$scan" --labels "$out/scene-labels.nrrd" --macro-cell 4 --output "$out/scene.veoct" \
@@ -75,19 +92,22 @@ python3 - "$out" "$wall" "$object" <<'PY'
 import json, sys
 out, wall, level = sys.argv[1], float(sys.argv[2]), float(sys.argv[3])
 airway = json.load(open(out + "/airway.json"))
-grown = json.load(open(out + "/grow-report.json"))["objects"]
-# Bone competes in the growing (so that the blood pool does not swallow the spine and ribs) but is not shown. On a
-# Hounsfield scan contrast-filled blood is homogeneous (chest-cta: median 450, 90th percentile 586 HU) while bone
-# mixes marrow with cortex (median 290-306, 90th percentile 613-691 HU): an object whose 90th percentile lies 200 HU
-# or more above its median is bone.
-colours = [[0.85, 0.12, 0.1], [0.2, 0.35, 0.9], [0.9, 0.8, 0.3]]
 objs = []
-for ob in grown:
-    bone = airway["hounsfield"] and ob.get("value_p90", 0) - ob.get("value_median", 0) >= 200
-    if bone or not ob.get("voxels"):
-        continue
-    objs.append({"name": "object %d" % ob["label"], "object": ob["label"], "threshold": level,
-                 "color": colours[len(objs) % len(colours)], "opacity": 1.0})
+try:  # a segmentation made elsewhere: its segments, names and colours as vesegment import wrote them
+    objs = json.load(open(out + "/imported-scene.json"))["surfaces"]
+except FileNotFoundError:
+    grown = json.load(open(out + "/grow-report.json"))["objects"]
+    # Bone competes in the growing (so that the blood pool does not swallow the spine and ribs) but is not shown. On
+    # a Hounsfield scan contrast-filled blood is homogeneous (chest-cta: median 450, 90th percentile 586 HU) while
+    # bone mixes marrow with cortex (median 290-306, 90th percentile 613-691 HU): an object whose 90th percentile
+    # lies 200 HU or more above its median is bone.
+    colours = [[0.85, 0.12, 0.1], [0.2, 0.35, 0.9], [0.9, 0.8, 0.3]]
+    for ob in grown:
+        bone = airway["hounsfield"] and ob.get("value_p90", 0) - ob.get("value_median", 0) >= 200
+        if bone or not ob.get("voxels"):
+            continue
+        objs.append({"name": "object %d" % ob["label"], "object": ob["label"], "threshold": level,
+                     "color": colours[len(objs) % len(colours)], "opacity": 1.0})
 surface = {"name": "airway wall", "object": 0, "threshold": wall, "color": [1.0, 0.85, 0.75]}
 def write(name, surfaces):
     json.dump({"surfaces": surfaces, "background": [0, 0, 0]}, open("%s/%s.json" % (out, name), "w"), indent=1)

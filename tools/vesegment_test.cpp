@@ -105,6 +105,28 @@ TEST_F(Vesegment, AortaFromHandPlacedMarkersMatchesTheReference) {
   EXPECT_EQ(rep["objects"][0]["label"], 1);
 }
 
+// A sparse marker set of the kind ITK's MorphologicalWatershedFromMarkers is used with (15 aorta points, 35
+// competitors; aorta-markers-sparse.json), beside the 120 hand-placed points: both pass 0.85 against ref-aorta, and
+// so do both with the boundary moved onto the 150 HU iso-contour the aorta is rendered at (which grows the mask past
+// TotalSegmentator's, so its Dice falls a little while its surface becomes the scan's).
+TEST_F(Vesegment, SparseAndHandPlacedMarkersWithAndWithoutRefinementPassTheReference) {
+  const std::string sparse = std::string(VE_TESTDATA_DIR) + "/chest-cta/aorta-markers-sparse.json";
+  const ve::Volume ref = ve::read_volume(kAorta);
+  for (const std::string& markers : {sparse, kAortaMarkersHand})
+    for (const std::string refine : {"", " --refine-threshold 150"}) {
+      const Outcome r = run("markers --input " + kCt + " --markers " + markers + " --keep 1" + refine + " --output " +
+                            path("aorta.nrrd") + " --report " + path("aorta.json"));
+      ASSERT_EQ(r.code, 0) << r.err;
+      const ve::Volume labels = ve::read_volume(path("aorta.nrrd"));
+      const double d = dice_of(labels, 1, ref);
+      std::printf("aorta Dice, %s%s: %.4f\n", fs::path(markers).filename().c_str(), refine.c_str(), d);
+      EXPECT_GE(d, 0.85) << markers << refine;
+      if (refine.empty()) continue;
+      const auto rep = nlohmann::json::parse(slurp(path("aorta.json")));
+      EXPECT_GT(rep["refinement"]["gained"][1].get<int64_t>(), 0);
+    }
+}
+
 // A tumour of radius 8 mm and 60 HU with noise, inserted in the right lung touching the chest wall (muscle of
 // 50-60 HU): markers (tumour, lung around it, a competitor in the chest wall) recover it; grow from a seed in it
 // leaks into the chest wall and on through the body.

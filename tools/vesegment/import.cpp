@@ -15,7 +15,8 @@ namespace {
 
 struct ImportArgs {
   std::string input, reference, output, names, structures, scene_json, report;
-  bool multilabel = false;
+  bool multilabel = false, refine = false;
+  double refine_band_mm = 3.0;
   double threshold = std::numeric_limits<double>::quiet_NaN();
 };
 
@@ -80,7 +81,26 @@ void run_import(const ImportArgs& a) {
   ph.next();
   // One label volume, as the octree takes: where segments overlap, the one listed first keeps the voxel.
   const ve::FlatSegmentation flat = ve::flatten(seg);
-  const ve::Segmentation& out = flat.segmentation;
+  ve::Segmentation out = flat.segmentation;
+  json refinement = nullptr;
+  if (a.refine) {
+    // Masks made by a network or by hand end anywhere in the bright lumen; moved onto the iso-contour at the
+    // threshold they are shown at, their surfaces are the scan's (segment/boundary_refinement.h).
+    if (std::isnan(a.threshold)) throw ve::UsageError("--refine needs --threshold (the value the segments are shown at)");
+    ve::Volume& layer = out.layers[0];
+    std::vector<uint16_t> labels(static_cast<std::size_t>(layer.grid().voxel_count()));
+    uint16_t top = 0;
+    for (std::size_t v = 0; v < labels.size(); ++v) {
+      labels[v] = static_cast<uint16_t>(layer.value(static_cast<int64_t>(v)));
+      top = std::max(top, labels[v]);
+    }
+    ve::RefineOptions ro;
+    ro.band_mm = a.refine_band_mm;
+    ro.thresholds.assign(static_cast<std::size_t>(top) + 1, a.threshold);
+    const ve::RefineResult rr = ve::refine_boundaries(ct, labels, ro);
+    for (std::size_t v = 0; v < labels.size(); ++v) layer.set_value(static_cast<int64_t>(v), rr.labels[v]);
+    refinement = {{"threshold", a.threshold}, {"band_mm", a.refine_band_mm}, {"gained", rr.gained}, {"lost", rr.lost}};
+  }
   json labels = ve::segments_json(out);
   std::vector<std::string> warnings = seg.warnings;
   for (std::size_t s = 0; s < out.segments.size(); ++s) {
@@ -135,6 +155,7 @@ void run_import(const ImportArgs& a) {
   rep["output"] = a.output;
   rep["names_file"] = side;
   rep["scene_json"] = a.scene_json;
+  rep["refinement"] = refinement;
   rep["grid"] = grid_json(ct.grid());
   rep["warnings"] = warnings;
   rep["rules"] = {{"overlaps", "the segment listed first keeps a shared voxel"},
@@ -162,6 +183,12 @@ std::function<void()> add_import_commands(CLI::App& app) {
                  "\"color\"}]}");
   im->add_option("--output", a->output, "label volume (.nrrd, .nii.gz, .mha) or .seg.nrrd for 3D Slicer")->required();
   im->add_option("--scene-json", a->scene_json, "a scene (verender) with one surface a segment in its colour");
+  im->add_flag("--refine", a->refine,
+               "move the segments' boundaries onto their iso-contours at --threshold, so that each surface is the "
+               "scan's, not its mask's voxel steps");
+  number(im, "--refine-band-mm", a->refine_band_mm, "how far a refined boundary may move outwards")
+      ->check(CLI::Range(0.0, 50.0))
+      ->capture_default_str();
   number(im, "--threshold", a->threshold,
          "the scene surfaces' threshold, the scan's iso-surface inside each segment (default: just above each "
          "segment's lowest scan value, which shows the segment's own voxel boundary)");
