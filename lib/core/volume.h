@@ -140,4 +140,20 @@ decltype(auto) visit_scalars(Volume& v, F&& f) {
   return f(v.data<double>());
 }
 
+// Calls f(w) for the linear index w of each of the up to 26 neighbours of voxel v (a linear index) that lie on a
+// grid of `size`: the cell-corner neighbourhood, in which a surface's cells touch.
+template <class F>
+void for_each_neighbour_26(const std::array<int64_t, 3>& size, int64_t v, F&& f) {
+  const int64_t nx = size[0], ny = size[1], nz = size[2];
+  const int64_t x = v % nx, y = (v / nx) % ny, z = v / (nx * ny);
+  for (int dz = -1; dz <= 1; ++dz)
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dx = -1; dx <= 1; ++dx) {
+        if (!dx && !dy && !dz) continue;
+        const int64_t xx = x + dx, yy = y + dy, zz = z + dz;
+        if (xx < 0 || yy < 0 || zz < 0 || xx >= nx || yy >= ny || zz >= nz) continue;
+        f(v + dx + nx * (dy + ny * dz));
+      }
+}
+
 }  // namespace ve

@@ -70,18 +70,11 @@ Growth grow_tree(const Grid& g, const std::vector<int64_t>& seed, Air&& air, con
     const std::size_t n = fe - fb;
     sets.reset(n);
     for (std::size_t i = 0; i < n; ++i) {
-      const int64_t v = gr.voxels[fb + i];
-      const int64_t x = v % nx, y = (v / nx) % ny, z = v / (nx * ny);
-      for (int dz = -1; dz <= 1; ++dz)
-        for (int dy = -1; dy <= 1; ++dy)
-          for (int dx = -1; dx <= 1; ++dx) {
-            if (!dx && !dy && !dz) continue;
-            const int64_t xx = x + dx, yy = y + dy, zz = z + dz;
-            if (xx < 0 || yy < 0 || zz < 0 || xx >= nx || yy >= ny || zz >= nz) continue;
-            const int32_t j = order_of[static_cast<std::size_t>(v + dx + nx * (dy + ny * dz))];
-            if (j >= static_cast<int32_t>(fb) && j < static_cast<int32_t>(fe))
-              sets.unite(static_cast<int32_t>(i), j - static_cast<int32_t>(fb));
-          }
+      for_each_neighbour_26(g.size, gr.voxels[fb + i], [&](int64_t w) {
+        const int32_t j = order_of[static_cast<std::size_t>(w)];
+        if (j >= static_cast<int32_t>(fb) && j < static_cast<int32_t>(fe))
+          sets.unite(static_cast<int32_t>(i), j - static_cast<int32_t>(fb));
+      });
     }
     struct Piece {
       int32_t root;

@@ -40,24 +40,13 @@ RefineResult refine_boundaries(const Volume& scan, const std::vector<uint16_t>& 
   out.lost.assign(threshold.size(), 0);
   // The band: voxels within band_mm of any object (a chamfer-free distance in voxel steps along each axis is enough:
   // the band only bounds how far a boundary may travel).
-  const int64_t nx = g.size[0], ny = g.size[1], nz = g.size[2];
   const double step = std::min({g.spacing[0], g.spacing[1], g.spacing[2]});
   const int layers = std::max(1, static_cast<int>(std::ceil(options.band_mm / step)));
   std::vector<uint8_t> band(n, 0);
   std::vector<int64_t> front, next;
   for (std::size_t v = 0; v < n; ++v)
     if (labels[v]) band[v] = 1, front.push_back(static_cast<int64_t>(v));
-  auto for_neighbours = [&](int64_t v, auto&& f) {
-    const int64_t x = v % nx, y = (v / nx) % ny, z = v / (nx * ny);
-    for (int dz = -1; dz <= 1; ++dz)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx) {
-          if (!dx && !dy && !dz) continue;
-          const int64_t xx = x + dx, yy = y + dy, zz = z + dz;
-          if (xx < 0 || yy < 0 || zz < 0 || xx >= nx || yy >= ny || zz >= nz) continue;
-          f(v + dx + nx * (dy + ny * dz));
-        }
-  };
+  auto for_neighbours = [&](int64_t v, auto&& f) { for_each_neighbour_26(g.size, v, f); };
   for (int layer = 0; layer < layers; ++layer) {
     next.clear();
     for (int64_t v : front)
