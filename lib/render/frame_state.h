@@ -37,6 +37,10 @@ struct SurfaceRuntime {
   float threshold = 0;
   float color[3] = {1, 1, 1};
   float opacity = 1;
+  bool opaque = true;  // ends the ray; otherwise composited at its first crossing and counted as the wall
+  // View-dependent opacity against |n . v| on the specular table's grid (Renderer::Impl::kLut entries); empty for a
+  // constant opacity.
+  std::vector<float> opacity_lut;
   uint16_t object_id = 0;
   // Lazily filled cache, indexed by the organ leaf (linear level-0 index) or the object tree's node index.
   std::size_t slots = 0;
@@ -60,6 +64,8 @@ struct PixelState {
   float alpha;
   uint16_t done;  // surfaces already composited at this pixel
   uint8_t terminated;
+  uint8_t crossed_wall;  // a semi-transparent surface was composited here, at wall_t
+  float wall_t;          // mm along the ray
 };
 
 // One per render thread, on cache lines of its own: the counters below change with every local ray.
@@ -87,6 +93,11 @@ struct alignas(64) Scratch {
   std::vector<int> row_lo, row_hi;  // footprint hull per grid row
   int gx0 = 0, gy0 = 0, gw = 0, gh = 0;
   int64_t holes_detected = 0, holes_filled = 0;
+  // The tiles' nearest opaque hit behind a wall crossing: its distance behind the wall, pixel and surface, and the
+  // pixels with such a hit.
+  float nearest_behind_wall = 0;
+  int64_t nearest_behind_wall_pixel = -1, behind_wall_pixels = 0;
+  int nearest_behind_wall_surface = -1;
   int64_t surface_pixels[Scene::kMaxSurfaces] = {}, mask_boundary_pixels[Scene::kMaxSurfaces] = {};
   std::vector<uint64_t> bits;  // for entries computed without being stored
   std::vector<uint64_t> halves;
@@ -128,6 +139,9 @@ struct FrameContext {
   // offsets a, b (PixelCamera::offset_r, offset_u), as r, u and f are orthonormal.
   double f_index[3], r_index[3], u_index[3];
   int width = 0, height = 0;
+  // Where within each pixel this pass's rays go, in pixels from its centre (x right, y down): pixel (x, y)'s ray is
+  // the contract's ray through (x + shift_x, y + shift_y). 0 but for the samples of RenderOptions::samples.
+  double shift_x = 0, shift_y = 0;
 };
 
 }  // namespace detail
@@ -147,12 +161,22 @@ struct Renderer::Impl {
   // specular * x^shininess on a fine grid of x: the highlight without a pow() per pixel.
   static constexpr int kLut = 4096;
   std::vector<float> specular_lut;
+  // The scene's cues, in the form composite() uses them: depth cueing as f = clamp((t - cue_near) * cue_scale, 0,
+  // 1); the behind-wall tint as w = clamp((tint_far - d) * tint_scale, 0, 1).
+  bool depth_cue = false, tint = false;
+  float cue_near = 0, cue_scale = 0, background[3] = {0, 0, 0};
+  float tint_far = 0, tint_scale = 0, tint_color[3] = {0, 0, 0};
+  // The other samples' frames (RenderOptions::samples), and the sum of the samples' colours.
+  FrameImages sample_images;
+  std::vector<uint16_t> sample_sums;
 
   Impl(const Volume& s, const Volume* l, const Octree& o, const RenderOptions& opt)
       : scan(s), labels(l), octree(o), options(opt) {}
 
   void setup_scene(const Scene& sc, const std::string& path);
   FrameStats render(const CameraFrame& camera, FrameImages& out);
+  // One pass: every pixel's ray through (x + shift_x, y + shift_y).
+  FrameStats render_pass(const CameraFrame& camera, FrameImages& out, double shift_x, double shift_y);
   template <class T, class L>
   void render_tiles(FrameImages& out);
   // A tile's buffers are cleared and its colours composed by the thread that renders it, not in a serial pass.

@@ -25,9 +25,9 @@ inline void Engine<T, L>::tile_rays(const PixelRect& rect, Scratch& sc) const {
   const int w = rect.x1 - rect.x0;
   sc.rays.resize(static_cast<std::size_t>(w * (rect.y1 - rect.y0)));
   sc.column_offsets.resize(static_cast<std::size_t>(w));
-  for (int x = rect.x0; x < rect.x1; ++x) sc.column_offsets[static_cast<std::size_t>(x - rect.x0)] = F.cam.offset_r(x);
+  for (int x = rect.x0; x < rect.x1; ++x) sc.column_offsets[static_cast<std::size_t>(x - rect.x0)] = F.cam.offset_r(x + F.shift_x);
   for (int y = rect.y0; y < rect.y1; ++y) {
-    const double b = F.cam.offset_u(y);
+    const double b = F.cam.offset_u(y + F.shift_y);
     Ray<float>* row = &sc.rays[static_cast<std::size_t>((y - rect.y0) * w)];
     for (int i = 0; i < w; ++i) row[i] = ray_at_offsets<float>(sc.column_offsets[static_cast<std::size_t>(i)], b);
   }

@@ -30,10 +30,11 @@ inline void Engine<T, L>::cell_tile(const PixelRect& rect, Scratch& sc, int32_t&
 template <class T, class L>
 inline void Engine<T, L>::tile_planes(const PixelRect& rect, Plane planes[5]) const {
   const PixelCamera& cam = F.cam;
-  const double kx0 = (2.0 * rect.x0 / F.width - 1.0) * cam.tan_half * cam.aspect;
-  const double kx1 = (2.0 * rect.x1 / F.width - 1.0) * cam.tan_half * cam.aspect;
-  const double ky0 = (1.0 - 2.0 * rect.y0 / F.height) * cam.tan_half;
-  const double ky1 = (1.0 - 2.0 * rect.y1 / F.height) * cam.tan_half;
+  // The tile's edges where this pass's rays go (FrameContext::shift_x, shift_y).
+  const double kx0 = (2.0 * (rect.x0 + F.shift_x) / F.width - 1.0) * cam.tan_half * cam.aspect;
+  const double kx1 = (2.0 * (rect.x1 + F.shift_x) / F.width - 1.0) * cam.tan_half * cam.aspect;
+  const double ky0 = (1.0 - 2.0 * (rect.y0 + F.shift_y) / F.height) * cam.tan_half;
+  const double ky1 = (1.0 - 2.0 * (rect.y1 + F.shift_y) / F.height) * cam.tan_half;
   // Camera-space half-spaces (X, Y, Z along r, u, f) that contain the tile's rays.
   const double cp[5][3] = {{1, 0, -kx0}, {-1, 0, kx1}, {0, -1, ky0}, {0, 1, -ky1}, {0, 0, 1}};
   for (int p = 0; p < 5; ++p) {

@@ -88,10 +88,9 @@ RasterResult rasterize_clipped(const Projection& proj, const double eye[3], cons
     if (len > 0) separation = std::max(separation, std::abs(nrm[0] * p0[0] + nrm[1] * p0[1] + nrm[2] * p0[2]) / len);
   }
   // The widest ray of the rectangle (a pixel's edge, beyond its centre, and the margin): its slopes X/Z and Y/Z.
-  const double sx = std::max(std::abs(rect.x0 - margin - 0.5 * proj.width), std::abs(rect.x1 + margin - 0.5 * proj.width)) /
-                    proj.sx_scale;
-  const double sy = std::max(std::abs(rect.y0 - margin - 0.5 * proj.height), std::abs(rect.y1 + margin - 0.5 * proj.height)) /
-                    proj.sy_scale;
+  const double cx = 0.5 * proj.width - proj.shift_x, cy = 0.5 * proj.height - proj.shift_y;
+  const double sx = std::max(std::abs(rect.x0 - margin - cx), std::abs(rect.x1 + margin - cx)) / proj.sx_scale;
+  const double sy = std::max(std::abs(rect.y0 - margin - cy), std::abs(rect.y1 + margin - cy)) / proj.sy_scale;
   const double eps = 0.5 * separation / std::sqrt(1 + sx * sx + sy * sy);
   if (!(eps > kNearEyeDepth)) return RasterResult::Fallback;  // the eye all but on the box: every pixel's ray is tested
   Point2 pts[20];

@@ -11,11 +11,14 @@ struct Projection {
   double m[9], b[3];
   double sx_scale, sy_scale;  // screen_x = (X / Z) * sx_scale + width / 2, screen_y = height / 2 - (Y / Z) * sy_scale
   int width, height;
+  // A sub-pixel sample's offset (pixels, x right, y down): the screen moves by -shift so that pixel centres x + 0.5
+  // stay where this pass's rays go. In brackets, so that the sum is loop-invariant and shift 0 changes no bit.
+  double shift_x = 0, shift_y = 0;
   void to_camera(const double p[3], double out[3]) const {
     for (int r = 0; r < 3; ++r) out[r] = m[3 * r] * p[0] + m[3 * r + 1] * p[1] + m[3 * r + 2] * p[2] + b[r];
   }
-  double screen_x(const double c[3]) const { return c[0] / c[2] * sx_scale + 0.5 * width; }
-  double screen_y(const double c[3]) const { return 0.5 * height - c[1] / c[2] * sy_scale; }
+  double screen_x(const double c[3]) const { return c[0] / c[2] * sx_scale + (0.5 * width - shift_x); }
+  double screen_y(const double c[3]) const { return (0.5 * height - shift_y) - c[1] / c[2] * sy_scale; }
 };
 
 // Camera depth (mm) at or below which a point counts as on or behind the eye plane: the raster (and the

@@ -43,6 +43,7 @@ void Renderer::Impl::clear_tile(const PixelRect& rect, FrameImages& out) {
     std::fill_n(&out.depth[i], w, std::numeric_limits<float>::infinity());
     std::fill_n(&out.ids[i], w, FrameImages::kNoObject);
     std::fill_n(&out.rays[i], w, uint16_t{0});
+    std::fill_n(&out.behind_wall[i], w, std::numeric_limits<float>::infinity());
   }
 }
 
@@ -73,6 +74,18 @@ void Renderer::Impl::setup_scene(const Scene& sc, const std::string& path) {
   for (int i = 0; i < kLut; ++i)
     specular_lut[static_cast<std::size_t>(i)] =
         sc.light.specular * std::pow(static_cast<float>(i) / (kLut - 1), sc.light.shininess);
+  for (int c = 0; c < 3; ++c) background[c] = sc.background[static_cast<std::size_t>(c)];
+  depth_cue = sc.depth_cue.has_value();
+  if (depth_cue) {
+    cue_near = sc.depth_cue->near_mm;
+    cue_scale = 1.0f / (sc.depth_cue->far_mm - sc.depth_cue->near_mm);
+  }
+  tint = sc.behind_wall_tint.has_value();
+  if (tint) {
+    tint_far = sc.behind_wall_tint->far_mm;
+    tint_scale = 1.0f / (sc.behind_wall_tint->far_mm - sc.behind_wall_tint->near_mm);
+    for (int c = 0; c < 3; ++c) tint_color[c] = sc.behind_wall_tint->color[static_cast<std::size_t>(c)];
+  }
   surfaces.clear();
   surfaces.resize(sc.surfaces.size());
   const int n = octree.macro_cell();
@@ -97,6 +110,16 @@ void Renderer::Impl::setup_scene(const Scene& sc, const std::string& path) {
     }
     for (int c = 0; c < 3; ++c) r.color[c] = s.color[static_cast<std::size_t>(c)];
     r.opacity = s.opacity;
+    r.opaque = s.opaque();
+    r.opacity_lut.clear();
+    if (s.view_opacity && !r.opaque) {
+      // On the grid of |n . v| that shade() indexes the specular table with.
+      const ViewOpacity& v = *s.view_opacity;
+      r.opacity_lut.resize(kLut);
+      for (int i = 0; i < kLut; ++i)
+        r.opacity_lut[static_cast<std::size_t>(i)] =
+            v.facing + (v.edge - v.facing) * std::pow(1.0f - static_cast<float>(i) / (kLut - 1), v.exponent);
+    }
     r.object_id = static_cast<uint16_t>(s.object);
     r.state.reset(new std::atomic<uint8_t>[r.slots]());
     r.entries.reset(new detail::CellEntry[r.slots]);
@@ -118,6 +141,10 @@ void Renderer::Impl::render_tiles(FrameImages& out) {
   for (Scratch& sc : scratch) {  // all of them: render() sums every thread's counters
     sc.local_rays = sc.ray_packets = sc.macro_cells = sc.pixels_hit = 0;
     sc.holes_detected = sc.holes_filled = 0;
+    sc.nearest_behind_wall = std::numeric_limits<float>::infinity();
+    sc.nearest_behind_wall_pixel = -1;
+    sc.nearest_behind_wall_surface = -1;
+    sc.behind_wall_pixels = 0;
     std::fill(std::begin(sc.surface_pixels), std::end(sc.surface_pixels), 0);
     std::fill(std::begin(sc.mask_boundary_pixels), std::end(sc.mask_boundary_pixels), 0);
   }
@@ -156,7 +183,74 @@ void Renderer::Impl::render_tiles(FrameImages& out) {
   check_interrupted();
 }
 
+std::vector<std::array<double, 2>> sample_pattern(int samples) {
+  switch (samples) {
+    case 1: return {{0.0, 0.0}};
+    case 4: return {{-0.125, -0.375}, {0.375, -0.125}, {-0.375, 0.125}, {0.125, 0.375}};
+    case 9:
+    case 16: {
+      const int n = samples == 9 ? 3 : 4;
+      std::vector<std::array<double, 2>> p;
+      for (int j = 0; j < n; ++j)
+        for (int i = 0; i < n; ++i) p.push_back({(i - 0.5 * (n - 1)) / n, (j - 0.5 * (n - 1)) / n});
+      return p;
+    }
+    default: throw std::invalid_argument("samples must be 1, 4, 9 or 16, not " + std::to_string(samples));
+  }
+}
+
+namespace {
+double cpu_now() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
+}
+}  // namespace
+
+// The centre ray's pass renders into `out`; every other sample's into sample_images, whose colours are summed.
 FrameStats Renderer::Impl::render(const CameraFrame& camera, FrameImages& out) {
+  const double cpu0 = cpu_now();
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto pattern = sample_pattern(options.samples);
+  const double ox = options.pixel_offset[0], oy = options.pixel_offset[1];
+  if (!(std::abs(ox) <= 0.5 && std::abs(oy) <= 0.5))
+    throw std::invalid_argument("render: pixel_offset must lie within [-0.5, 0.5]");
+  FrameStats st = render_pass(camera, out, ox, oy);
+  if (pattern.size() > 1) {
+    const std::size_t values = out.rgb.size();
+    sample_sums.assign(values, 0);
+    bool centre_sampled = false;
+    sample_images.width = out.width;
+    sample_images.height = out.height;
+    for (const auto& offset : pattern) {
+      const uint8_t* rgb = out.rgb.data();
+      if (offset[0] == 0 && offset[1] == 0) {
+        centre_sampled = true;
+      } else {
+        const FrameStats more = render_pass(camera, sample_images, ox + offset[0], oy + offset[1]);
+        st.local_rays += more.local_rays;
+        st.ray_packets += more.ray_packets;
+        st.macro_cells_rasterized += more.macro_cells_rasterized;
+        st.holes_detected += more.holes_detected;
+        st.holes_filled += more.holes_filled;
+        rgb = sample_images.rgb.data();
+      }
+      for (std::size_t i = 0; i < values; ++i) sample_sums[i] = static_cast<uint16_t>(sample_sums[i] + rgb[i]);
+    }
+    // The average of the samples' 8-bit colours, rounded: exactly what averaging single-ray frames gives.
+    const unsigned n = static_cast<unsigned>(pattern.size());
+    for (std::size_t i = 0; i < values; ++i) out.rgb[i] = static_cast<uint8_t>((sample_sums[i] + n / 2) / n);
+    st.samples = static_cast<int>(n);
+    st.passes = static_cast<int>(n) + (centre_sampled ? 0 : 1);
+    st.pixel_rays = static_cast<int64_t>(out.depth.size()) * st.passes;
+    st.local_rays_per_pixel = static_cast<double>(st.local_rays) / static_cast<double>(out.depth.size());
+  }
+  st.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  st.cpu_ms = cpu_now() - cpu0;
+  return st;
+}
+
+FrameStats Renderer::Impl::render_pass(const CameraFrame& camera, FrameImages& out, double shift_x, double shift_y) {
   const int w = out.width, h = out.height;
   if (w <= 0 || h <= 0) throw std::invalid_argument("render: image size must be positive");
   const std::size_t np = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
@@ -164,19 +258,15 @@ FrameStats Renderer::Impl::render(const CameraFrame& camera, FrameImages& out) {
   out.depth.resize(np);
   out.ids.resize(np);
   out.rays.resize(np);
+  out.behind_wall.resize(np);
   pixels.resize(np);
-  auto cpu_now = [] {
-    timespec ts{};
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-    return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
-  };
-  const double cpu0 = cpu_now();
-  const auto t0 = std::chrono::steady_clock::now();
 
   detail::FrameContext& f = frame;
   f.cam = make_pixel_camera(camera, w, h);
   f.width = w;
   f.height = h;
+  f.shift_x = shift_x;
+  f.shift_y = shift_y;
   const Grid& g = scan.grid();
   const Vec3 e = g.world_to_index(camera.eye);
   for (int a = 0; a < 3; ++a) f.eye_index[a] = e[a];
@@ -206,6 +296,8 @@ FrameStats Renderer::Impl::render(const CameraFrame& camera, FrameImages& out) {
   f.proj.sy_scale = 0.5 * h / f.cam.tan_half;
   f.proj.width = w;
   f.proj.height = h;
+  f.proj.shift_x = shift_x;
+  f.proj.shift_y = shift_y;
 
   auto dispatch_labels = [&](auto scan_tag) {
     using T = decltype(scan_tag);
@@ -225,8 +317,23 @@ FrameStats Renderer::Impl::render(const CameraFrame& camera, FrameImages& out) {
   }
 
   FrameStats st;
-  st.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-  st.cpu_ms = cpu_now() - cpu0;
+  st.nearest_behind_wall_mm = std::numeric_limits<float>::infinity();
+  int64_t nearest_pixel = -1;
+  for (const auto& sc : scratch) {
+    st.behind_wall_pixels += sc.behind_wall_pixels;
+    if (sc.nearest_behind_wall_pixel < 0) continue;
+    if (sc.nearest_behind_wall < st.nearest_behind_wall_mm ||
+        (sc.nearest_behind_wall == st.nearest_behind_wall_mm && sc.nearest_behind_wall_pixel < nearest_pixel)) {
+      st.nearest_behind_wall_mm = sc.nearest_behind_wall;
+      nearest_pixel = sc.nearest_behind_wall_pixel;
+      st.nearest_behind_wall_surface = sc.nearest_behind_wall_surface;
+    }
+  }
+  if (nearest_pixel >= 0) {
+    st.nearest_behind_wall_x = static_cast<int>(nearest_pixel % w);
+    st.nearest_behind_wall_y = static_cast<int>(nearest_pixel / w);
+  }
+  st.pixel_rays = static_cast<int64_t>(np);
   for (const auto& sc : scratch) {
     st.local_rays += sc.local_rays;
     st.ray_packets += sc.ray_packets;

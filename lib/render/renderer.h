@@ -1,6 +1,7 @@
 // Cell-based first-hit ray casting (paper section 5) and the conventional first-hit ray caster it is compared
 // with (section 6), rendering several iso-surfaces, each on its object's field with its own threshold.
 #pragma once
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -43,7 +44,20 @@ struct RenderOptions {
   // Local rays eight at a time through the same cells (packet_walk.h), or one at a time as the paper casts them:
   // EST saves lanes of packets but whole rays of single casts, so its gain is measured with both.
   bool packets = true;
+  // Rays a pixel (1, 4, 9 or 16) on sample_pattern(samples): the colour is their average; depth, ids, the
+  // behind-wall distance and the rays map come from the centre ray (an extra pass for 4 and 16, whose patterns have
+  // no centre). Each sample is a whole frame's pass, so a frame costs samples (+1) times one ray's.
+  int samples = 1;
+  // Moves every ray of the frame within its pixel, in pixels (x right, y down, each within [-0.5, 0.5]), the
+  // samples' offsets added to it: a frame of one ray through any point of the pixels, which the samples' frames are.
+  std::array<double, 2> pixel_offset{0, 0};
 };
+
+// Where the rays of one pixel go for RenderOptions::samples, in pixels from the pixel's centre (x right, y down):
+// 1: the centre; 4: the rotated grid (-1/8, -3/8), (3/8, -1/8), (-3/8, 1/8), (1/8, 3/8); 9 and 16: the regular
+// 3 x 3 grid of spacing 1/3 and 4 x 4 grid of spacing 1/4 centred on the pixel's centre. Throws
+// std::invalid_argument for any other count.
+std::vector<std::array<double, 2>> sample_pattern(int samples);
 
 // Per-frame outputs, allocated once per sequence and reused.
 struct FrameImages {
@@ -52,6 +66,9 @@ struct FrameImages {
   std::vector<float> depth;     // mm along the ray to the first opaque hit, +inf where none
   std::vector<uint16_t> ids;    // object of the first hit of any surface; kNoObject where nothing is hit
   std::vector<uint16_t> rays;   // local rays cast per pixel (the paper's figure 6)
+  // mm along the ray from the first crossing of a semi-transparent surface (the wall) to the first opaque hit behind
+  // it; +inf where the ray crosses no wall or hits nothing opaque behind it.
+  std::vector<float> behind_wall;
   static constexpr uint16_t kNoObject = 65535;
 };
 
@@ -74,6 +91,17 @@ struct FrameStats {
   // corner outside the label where the scan is still at or above the threshold): where the mask, not the data,
   // made the surface.
   std::vector<int64_t> surface_pixels, mask_boundary_pixels;
+  // The nearest opaque hit behind a wall: its distance (mm, +inf if none), pixel and surface (scene index, -1 if
+  // none), and the pixels that have one. Ties go to the lowest pixel index (row by row), so the pick is the same on
+  // every run and with any number of threads.
+  float nearest_behind_wall_mm = 0;
+  int nearest_behind_wall_x = -1, nearest_behind_wall_y = -1, nearest_behind_wall_surface = -1;
+  int64_t behind_wall_pixels = 0;
+  // Rays cast: samples a pixel, passes over the frame (samples, or one more for a centre the pattern lacks), and
+  // pixel rays in all (passes x pixels). Work counters above (local rays, packets, macro-cells, holes) add up every
+  // pass; the image's counters (pixels hit, surface pixels, behind-wall) are the centre ray's.
+  int samples = 1, passes = 1;
+  int64_t pixel_rays = 0;
 };
 
 class Renderer {

@@ -1,6 +1,7 @@
 #include "render/scene.h"
 
 #include <cmath>
+#include <cstdio>
 
 #include "core/error.h"
 #include "io/json_util.h"
@@ -15,10 +16,40 @@ static std::array<float, 3> color_of(const nlohmann::json& obj, const char* key,
   return {static_cast<float>(v[0]), static_cast<float>(v[1]), static_cast<float>(v[2])};
 }
 
+static std::string shortest(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", v);
+  return buf;
+}
+
+// A number of object `obj` within [lo, hi].
+static float number_in(const nlohmann::json& obj, const char* key, double lo, double hi, const std::string& path,
+                       const std::string& where) {
+  const double v = json_number(obj, key, path, where);
+  if (!(v >= lo && v <= hi))
+    throw InputError(path, where + "." + key + " must be in [" + shortest(lo) + ", " + shortest(hi) + "]");
+  return static_cast<float>(v);
+}
+
+// {"near_mm": N, "far_mm": F} with 0 <= N < F; both required, so that a cue is never half made of defaults.
+static void distances_of(const nlohmann::json& obj, const std::string& path, const std::string& where, float& near_mm,
+                         float& far_mm) {
+  near_mm = number_in(obj, "near_mm", 0, 1e6, path, where);
+  far_mm = number_in(obj, "far_mm", 0, 1e6, path, where);
+  if (!(near_mm < far_mm)) throw InputError(path, where + ".near_mm must be less than " + where + ".far_mm");
+}
+
+static const nlohmann::json& object_at(const nlohmann::json& doc, const char* key, const std::string& path,
+                                       const std::string& where) {
+  const auto& v = doc[key];
+  if (!v.is_object()) throw InputError(path, where + " must be an object");
+  return v;
+}
+
 Scene parse_scene(const std::string& text, const std::string& path) {
   const auto doc = parse_json_text(text, path);
   if (!doc.is_object()) throw InputError(path, "scene must be a JSON object");
-  json_reject_unknown_keys(doc, {"surfaces", "background", "light"}, path, "");
+  json_reject_unknown_keys(doc, {"surfaces", "background", "light", "depth_cue", "behind_wall_tint"}, path, "");
   Scene s;
   const auto& list = json_require(doc, "surfaces", path);
   if (!list.is_array() || list.empty()) throw InputError(path, "\"surfaces\" must be a non-empty array");
@@ -38,7 +69,17 @@ Scene parse_scene(const std::string& text, const std::string& path) {
     // Rendering compares thresholds in float: beyond this a threshold would turn into infinity and match nothing.
     if (!(std::abs(f.threshold) <= 1e30)) throw InputError(path, where + ".threshold must lie within +-1e30");
     if (e.contains("color")) f.color = color_of(e, "color", path, where);
-    if (e.contains("opacity")) {
+    if (e.contains("opacity") && e["opacity"].is_object()) {
+      const std::string at = where + ".opacity";
+      const auto& o = e["opacity"];
+      json_reject_unknown_keys(o, {"facing", "edge", "exponent"}, path, at);
+      ViewOpacity v;
+      v.facing = number_in(o, "facing", 0, 1, path, at);
+      v.edge = number_in(o, "edge", 0, 1, path, at);
+      if (o.contains("exponent")) v.exponent = number_in(o, "exponent", 0.1, 64, path, at);
+      if (v.facing == 0 && v.edge == 0) throw InputError(path, at + ": facing and edge cannot both be 0");
+      f.view_opacity = v;
+    } else if (e.contains("opacity")) {
       const double o = json_number(e, "opacity", path, where);
       if (!(o > 0 && o <= 1)) throw InputError(path, where + ".opacity must be in (0, 1]");
       f.opacity = static_cast<float>(o);
@@ -60,6 +101,21 @@ Scene parse_scene(const std::string& text, const std::string& path) {
     get("diffuse", s.light.diffuse, 0, 1);
     get("specular", s.light.specular, 0, 1);
     get("shininess", s.light.shininess, 1, 1000);
+  }
+  if (doc.contains("depth_cue")) {
+    const auto& d = object_at(doc, "depth_cue", path, "depth_cue");
+    json_reject_unknown_keys(d, {"near_mm", "far_mm"}, path, "depth_cue");
+    DepthCue cue;
+    distances_of(d, path, "depth_cue", cue.near_mm, cue.far_mm);
+    s.depth_cue = cue;
+  }
+  if (doc.contains("behind_wall_tint")) {
+    const auto& d = object_at(doc, "behind_wall_tint", path, "behind_wall_tint");
+    json_reject_unknown_keys(d, {"color", "near_mm", "far_mm"}, path, "behind_wall_tint");
+    BehindWallTint tint;
+    if (d.contains("color")) tint.color = color_of(d, "color", path, "behind_wall_tint");
+    distances_of(d, path, "behind_wall_tint", tint.near_mm, tint.far_mm);
+    s.behind_wall_tint = tint;
   }
   return s;
 }

@@ -1,5 +1,7 @@
 // Part of the cell-based renderer (renderer.cpp includes it once; see render/README.md): shading a hit (Phong with a
-// head light, section 5) and compositing it front to back.
+// head light, section 5) and compositing it front to back, with the composite view's cues: view-dependent opacity,
+// depth cueing, and the distance of opaque objects behind the wall (and their tint by it). All of it is work at
+// hits, none of it in the cell walk.
 #pragma once
 #include <algorithm>
 #include <cmath>
@@ -29,9 +31,10 @@ inline const Float4* Engine<T, L>::cached_corner_gradients(const SurfaceRuntime&
 // Phong with a head light (section 5). The world normal is W^T g for the index gradient g and the world-to-index
 // matrix W, and n . d_world = g . (W d_world) = g . d for the ray's index-space direction d (index units per mm
 // along a unit world direction), so the world direction itself is never needed.
+// Returns the table index of |n . d| (Renderer::Impl::kLut entries), which view-dependent opacity reads too.
 template <class T, class L>
-inline void Engine<T, L>::shade(const SurfaceRuntime& s, const int32_t c[3], float fx, float fy, float fz,
-                                const float d[3], float rgb[3]) {
+inline std::size_t Engine<T, L>::shade(const SurfaceRuntime& s, const float base[3], const int32_t c[3], float fx,
+                                       float fy, float fz, const float d[3], float rgb[3]) {
   const Float4* gc = cached_corner_gradients(s, c);
   // Trilinear, as seven lerps of whole gradients: x along the four edges, then y, then z.
   const Float4 x00 = gc[0] + fx * (gc[1] - gc[0]), x10 = gc[2] + fx * (gc[3] - gc[2]);
@@ -47,8 +50,10 @@ inline void Engine<T, L>::shade(const SurfaceRuntime& s, const int32_t c[3], flo
   if (len2 > 0) ndl = std::min(1.0f, std::abs(g[0] * d[0] + g[1] * d[1] + g[2] * d[2]) / std::sqrt(len2));
   const Light& l = R.scene.light;
   const float diffuse = l.ambient + l.diffuse * ndl;
-  const float spec = R.specular_lut[static_cast<std::size_t>(ndl * (Renderer::Impl::kLut - 1) + 0.5f)];
-  for (int a = 0; a < 3; ++a) rgb[a] = std::min(1.0f, s.color[a] * diffuse + spec);
+  const std::size_t at = static_cast<std::size_t>(ndl * (Renderer::Impl::kLut - 1) + 0.5f);
+  const float spec = R.specular_lut[at];
+  for (int a = 0; a < 3; ++a) rgb[a] = std::min(1.0f, base[a] * diffuse + spec);
+  return at;
 }
 
 template <class T, class L>
@@ -57,18 +62,47 @@ inline bool Engine<T, L>::composite(int px, SurfaceRuntime& s, int sidx, float t
   PixelState& p = R.pixels[static_cast<std::size_t>(px)];
   const float fx = ray.e[0] + t * ray.d[0] - c[0], fy = ray.e[1] + t * ray.d[1] - c[1],
               fz = ray.e[2] + t * ray.d[2] - c[2];
+  const std::size_t pi = static_cast<std::size_t>(px);
+  const bool opaque = s.opaque;
+  // The first opaque hit behind the wall: its distance behind it, and the frame's nearest (lowest pixel on ties).
+  const float* base = s.color;
+  float tinted[3];
+  if (opaque && p.crossed_wall) {
+    const float behind = t - p.wall_t;
+    out.behind_wall[pi] = behind;
+    ++scratch->behind_wall_pixels;
+    if (scratch->nearest_behind_wall_pixel < 0 || behind < scratch->nearest_behind_wall ||
+        (behind == scratch->nearest_behind_wall && px < scratch->nearest_behind_wall_pixel)) {
+      scratch->nearest_behind_wall = behind;
+      scratch->nearest_behind_wall_pixel = px;
+      scratch->nearest_behind_wall_surface = sidx;
+    }
+    if (R.tint && behind < R.tint_far) {
+      const float w = std::min(1.0f, (R.tint_far - behind) * R.tint_scale);
+      for (int k = 0; k < 3; ++k) tinted[k] = s.color[k] * (1 - w) + R.tint_color[k] * w;
+      base = tinted;
+    }
+  }
   float rgb[3];
-  shade(s, c, std::clamp(fx, 0.f, 1.f), std::clamp(fy, 0.f, 1.f), std::clamp(fz, 0.f, 1.f), ray.d, rgb);
+  const std::size_t at =
+      shade(s, base, c, std::clamp(fx, 0.f, 1.f), std::clamp(fy, 0.f, 1.f), std::clamp(fz, 0.f, 1.f), ray.d, rgb);
+  if (R.depth_cue) {
+    const float f = std::clamp((t - R.cue_near) * R.cue_scale, 0.f, 1.f);
+    for (int k = 0; k < 3; ++k) rgb[k] = rgb[k] * (1 - f) + R.background[k] * f;
+  }
   ++scratch->surface_pixels[sidx];
   if (s.tree && s.view.kind == FieldKind::Masked && sampler.labels && on_mask_boundary(s, c))
     ++scratch->mask_boundary_pixels[sidx];
-  const float a = s.opacity * (1 - p.alpha);
+  const float opacity = s.opacity_lut.empty() ? s.opacity : s.opacity_lut[at];
+  const float a = opacity * (1 - p.alpha);
   for (int k = 0; k < 3; ++k) p.rgb[k] += a * rgb[k];
   p.alpha += a;
   p.done = static_cast<uint16_t>(p.done | (1u << sidx));
-  const std::size_t pi = static_cast<std::size_t>(px);
+  if (!opaque && !p.crossed_wall) {
+    p.crossed_wall = 1;
+    p.wall_t = t;
+  }
   if (out.ids[pi] == FrameImages::kNoObject) out.ids[pi] = s.object_id;
-  const bool opaque = s.opacity >= 1.0f;
   if (!std::isfinite(out.depth[pi]) && (opaque || R.options.depth_any)) out.depth[pi] = t;
   if (opaque || p.alpha >= kOpaqueAlpha) {
     p.terminated = 1;

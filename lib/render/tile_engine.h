@@ -122,7 +122,9 @@ struct Engine {
   // 6. Local rays, one at a time or in packets (local_ray.h).
   // The pixel's ray in index space; the same expression for every caster, so they trace identical rays.
   template <class Real>
-  Ray<Real> pixel_ray(int x, int y) const { return ray_at_offsets<Real>(F.cam.offset_r(x), F.cam.offset_u(y)); }
+  Ray<Real> pixel_ray(int x, int y) const {
+    return ray_at_offsets<Real>(F.cam.offset_r(x + F.shift_x), F.cam.offset_u(y + F.shift_y));
+  }
   template <class Real>
   Ray<Real> ray_at_offsets(double a, double b) const;
   void tile_rays(const PixelRect& rect, Scratch& sc) const;
@@ -141,8 +143,8 @@ struct Engine {
 
   // 7. Shading and compositing a hit (shading.h).
   const Float4* cached_corner_gradients(const SurfaceRuntime& s, const int32_t c[3]);
-  void shade(const SurfaceRuntime& s, const int32_t c[3], float fx, float fy, float fz, const float d[3],
-             float rgb[3]);
+  std::size_t shade(const SurfaceRuntime& s, const float base[3], const int32_t c[3], float fx, float fy, float fz,
+                    const float d[3], float rgb[3]);
   bool composite(int px, SurfaceRuntime& s, int sidx, float t, const int32_t c[3], const Ray<float>& ray);
   bool on_mask_boundary(const SurfaceRuntime& s, const int32_t c[3]) const;
 
