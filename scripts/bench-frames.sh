@@ -51,6 +51,22 @@ for data in chest-cta lidc; do
       --output "$dir/frames/$scene-est-%04d.png" --stats "$dir/stats-$scene-est.json"
     rows+=("$label=$dir/stats-$scene-est.json")
   done
+  # The wall-over-objects scene as it was before the composite view's cues (the wall at a constant 0.35), beside
+  # both.json's: what view-dependent opacity, depth cueing and the behind-wall tint cost (lib/render/README.md).
+  python3 - "$dir/both.json" "$dir/both-constant.json" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1]))
+s["surfaces"][0]["opacity"] = 0.35
+for k in ("depth_cue", "behind_wall_tint"):
+    s.pop(k, None)
+json.dump(s, open(sys.argv[2], "w"))
+PY
+  for threads in 1 2; do
+    "$bin/verender" --volume "$ct" --labels "$dir/scene-labels.nrrd" --octree "$dir/scene.veoct" --scene "$dir/both-constant.json" \
+      --camera "$dir/path.json" --size 512x512 --threads "$threads" --output "$dir/frames/both-constant-$threads-%04d.png" \
+      --stats "$dir/stats-both-constant-$threads.json"
+    rows+=("$data/both-constant-0.35/cell/$threads=$dir/stats-both-constant-$threads.json")
+  done
   # The peers' endoscopic camera, surface only, for the side-by-side with Embree.
   for threads in 1 2; do
     "$bin/verender" --volume "$ct" --labels "$dir/scene-labels.nrrd" --octree "$dir/scene.veoct" --scene "$dir/surface.json" \

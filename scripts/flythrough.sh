@@ -3,12 +3,13 @@
 # background objects, the octree, the render, a contact sheet and a video (ffmpeg).
 #
 #   scripts/flythrough.sh --ct SCAN [--to carina|left|right|end|X,Y,Z] [--return] [--frames N] [--size WxH]
-#                         [--output DIR] [--build DIR] [--threads T] [--demo]
+#                         [--output DIR] [--build DIR] [--threads T] [--samples 1|4|9|16] [--demo]
 #
 # SCAN: a volume file (NIfTI, NRRD, MetaImage) or a DICOM series folder. --demo: the bundled chest-cta, 24 frames of
 # 384x384 (what `make demo` runs). Outputs in --output (default out/flythrough): airway.nrrd and airway.json (the
 # landmarks), path.json, scene-labels.nrrd, scene.veoct, both.json (the scene), frames/frame_NNNN.png,
-# rays/rays_NNNN.png, stats.json, contact-sheet.png, flythrough.mp4. Exit 1 when the scan shows no airway.
+# rays/rays_NNNN.png, stats.json, contact-sheet.png, flythrough.mp4. Exit 1 when the scan shows no airway. --samples:
+# rays a pixel, for frames meant to be watched (4 by default: the rotated grid; verender --help).
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 build=$here/build
@@ -16,6 +17,7 @@ out=$here/out/flythrough
 frames=100
 size=512x512
 threads=0
+samples=4
 ct=
 to=carina
 back=()
@@ -30,7 +32,8 @@ while [[ $# -gt 0 ]]; do
     --frames) frames=$2; shift ;;
     --size) size=$2; shift ;;
     --threads) threads=$2; shift ;;
-    -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
+    --samples) samples=$2; shift ;;
+    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
     *) echo "flythrough.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
   shift
@@ -49,7 +52,7 @@ scan=$(ls -d "$out"/ct* | head -1)
 step "render $frames frames of $size"
 rm -rf "$out/frames" "$out/rays"
 "$bin/verender" --volume "$scan" --labels "$out/scene-labels.nrrd" --octree "$out/scene.veoct" --scene "$out/both.json" \
-  --camera "$out/path.json" --size "$size" --threads "$threads" --output "$out/frames/frame_%04d.png" \
+  --camera "$out/path.json" --size "$size" --threads "$threads" --samples "$samples" --output "$out/frames/frame_%04d.png" \
   --rays "$out/rays/rays_%04d.png" --stats "$out/stats.json"
 
 step "contact sheet"

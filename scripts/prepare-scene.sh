@@ -89,10 +89,19 @@ for ob in grown:
     objs.append({"name": "object %d" % ob["label"], "object": ob["label"], "threshold": level,
                  "color": colours[len(objs) % len(colours)], "opacity": 1.0})
 surface = {"name": "airway wall", "object": 0, "threshold": wall, "color": [1.0, 0.85, 0.75]}
-def write(name, surfaces):
-    json.dump({"surfaces": surfaces, "background": [0, 0, 0]}, open("%s/%s.json" % (out, name), "w"), indent=1)
+# Tuned on the demo's frames (lib/render/README.md): a facing opacity of 0.1 left the tube hard to see, 0.25 hid the
+# thin vessels; on the demo path a tint to 20 mm would colour 64 % of the pixels that show an object behind the wall
+# (the median lies 15.6 mm behind it): this one marks those within 3 mm (2.5 %), fading by 8 mm (16 %).
+WALL_OPACITY = {"facing": 0.2, "edge": 0.9, "exponent": 1.5}
+DEPTH_CUE = {"near_mm": 10, "far_mm": 100}
+TINT = {"color": [1.0, 0.9, 0.2], "near_mm": 3, "far_mm": 8}
+def write(name, surfaces, **cues):
+    json.dump(dict({"surfaces": surfaces, "background": [0, 0, 0]}, **cues), open("%s/%s.json" % (out, name), "w"),
+              indent=1)
 write("surface", [dict(surface, opacity=1.0)])
 write("background", objs)
-write("both", [dict(surface, opacity=0.35)] + objs)
+# The composite view (lib/render/README.md): the wall clear where it faces the eye and dense where seen edge-on, so
+# that it reads as a tube; colours fading with distance; objects close behind the wall tinted (a needle's reach).
+write("both", [dict(surface, opacity=WALL_OPACITY)] + objs, depth_cue=DEPTH_CUE, behind_wall_tint=TINT)
 PY
 echo "prepared $scan in $out" >&2

@@ -168,6 +168,10 @@ void HostileInput::make_inputs() {
 
   spit(at("scene.json"), R"({"surfaces": [{"name": "sphere", "object": 0, "threshold": 0, "opacity": 1},
     {"name": "left", "object": 1, "threshold": 0, "color": [0.2, 0.4, 1], "opacity": 0.5}]})");
+  spit(at("scene-composite.json"),
+       R"({"surfaces": [{"name": "left", "object": 1, "threshold": 0, "opacity": {"facing": 0.1, "edge": 0.8}},
+    {"name": "sphere", "object": 0, "threshold": 0}], "depth_cue": {"near_mm": 1, "far_mm": 50},
+    "behind_wall_tint": {"color": [1, 1, 0], "near_mm": 1, "far_mm": 4}})");
   std::vector<ve::CameraFrame> frames(3);
   for (std::size_t i = 0; i < frames.size(); ++i) {
     frames[i].eye = {centre[0] - 40.0 + 5.0 * double(i), centre[1], centre[2]};
@@ -274,6 +278,12 @@ void HostileInput::make_inputs() {
   spit(at("scene-colour.json"), R"({"surfaces": [{"threshold": 0, "color": [2, 0, 0]}]})");
   spit(at("scene-opacity.json"), R"({"surfaces": [{"threshold": 0, "opacity": 0}]})");
   spit(at("scene-string-threshold.json"), R"({"surfaces": [{"threshold": "high"}]})");
+  spit(at("scene-view-opacity.json"), R"({"surfaces": [{"threshold": 0, "opacity": {"facing": 0.1, "edge": 2}}]})");
+  spit(at("scene-view-opacity-key.json"),
+       R"({"surfaces": [{"threshold": 0, "opacity": {"facing": 0.1, "edge": 0.8, "power": 2}}]})");
+  spit(at("scene-depth-cue.json"), R"({"surfaces": [{"threshold": 0}], "depth_cue": {"near_mm": 50, "far_mm": 5}})");
+  spit(at("scene-tint-nan.json"),
+       R"({"surfaces": [{"threshold": 0}], "behind_wall_tint": {"color": [1, 0, 0], "near_mm": NaN, "far_mm": 5}})");
   spit(at("scene-misspelt-key.json"), R"({"surfaces": [{"threshold": 0, "colour": [1, 0, 0]}]})");
   spit(at("scene-huge-threshold.json"), R"({"surfaces": [{"threshold": 1e300}]})");
   spit(at("camera-misspelt-key.json"), R"({"frames": [{"eye": [0, 0, 0], "look_at": [1, 0, 0], "fov": 30}]})");
@@ -441,6 +451,11 @@ std::vector<Case> json_cases() {
       {"scene colour out of range", render("--scene scene-colour.json"), 1, "scene-colour.json"},
       {"scene opacity 0", render("--scene scene-opacity.json"), 1, "scene-opacity.json"},
       {"scene threshold a string", render("--scene scene-string-threshold.json"), 1, "scene-string-threshold.json"},
+      {"scene view-dependent edge opacity 2", render("--scene scene-view-opacity.json"), 1, "scene-view-opacity.json"},
+      {"scene view-dependent opacity key misspelt", render("--scene scene-view-opacity-key.json"), 1,
+       "scene-view-opacity-key.json"},
+      {"scene depth cue far before near", render("--scene scene-depth-cue.json"), 1, "scene-depth-cue.json"},
+      {"scene tint distance NaN", render("--scene scene-tint-nan.json"), 1, "scene-tint-nan.json"},
       {"scene key misspelt (colour)", render("--scene scene-misspelt-key.json"), 1, "scene-misspelt-key.json"},
       {"scene threshold beyond float", render("--scene scene-huge-threshold.json"), 1, "scene-huge-threshold.json"},
       {"camera key misspelt (fov)", render("--camera camera-misspelt-key.json"), 1, "camera-misspelt-key.json"},
@@ -513,6 +528,10 @@ std::vector<Case> command_line_cases() {
       {"several frames, no pattern", render("--output out/frame.png"), 2, "out/frame.png"},
       {"output pattern with %s", render("--output out/frame_%s.png"), 2, "out/frame_%s.png"},
       {"unknown method", render("--method magic"), 2, "--method"},
+      {"samples 3", render("--samples 3"), 2, "--samples"},
+      {"samples NaN", render("--samples nan"), 2, "--samples"},
+      {"behind-wall pattern with %s", render("--behind-wall out/behind_%s.exr"), 2, "out/behind_%s.exr"},
+      {"behind-wall image over the scene", render("--frames 1 --behind-wall scene.json"), 2, "scene.json"},
       {"unknown option", render("--colour red"), 2, "--colour"},
       {"macro-cell 1", octree("--macro-cell 1"), 2, "--macro-cell"},
       {"required option missing", "vebuild-octree --output x.veoct", 2, "--volume"},
@@ -587,12 +606,15 @@ TEST(HostileInputTable, HoldsAtLeastFortyCases) {
 TEST_F(HostileInput, TheGoodInputsWork) {
   for (const std::string& command :
        {octree("--output ok.veoct"), render("--output ok/frame_%04d.png"),
+        render("--output ok/aa_%04d.png --samples 4 --behind-wall ok/behind_%04d.exr --scene scene-composite.json"),
         std::string("vesegment markers --input ct.nrrd --markers markers.json --output ok-markers.nrrd"),
         std::string("vepath --keyframes keyframes.json --frames 10 --output ok-path.json")}) {
     const Result r = run(command);
     EXPECT_EQ(r.code, 0) << command << "\n" << r.err;
   }
   EXPECT_TRUE(fs::exists(at("ok/frame_0002.png")));
+  EXPECT_TRUE(fs::exists(at("ok/aa_0002.png")));
+  EXPECT_TRUE(fs::exists(at("ok/behind_0002.exr")));
 }
 
 TEST_F(HostileInput, MalformedVolumes) { check(volume_cases()); }

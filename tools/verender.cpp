@@ -53,7 +53,8 @@ void parse_size(const std::string& spec, int& w, int& h) {
     throw ve::UsageError("--size " + spec + ": expected WxH, e.g. 512x512");
   }
   if (w < 1 || h < 1 || w > 16384 || h > 16384) throw ve::UsageError("--size " + spec + ": each side must be 1..16384");
-  // About 40 bytes of frame buffers a pixel: 8192 x 8192 is 2.7 GB, where 16384 x 16384 would take 11 GB.
+  // About 45 bytes of frame buffers a pixel (66 with --samples above 1): 8192 x 8192 is 3 GB (4.4 GB), where
+  // 16384 x 16384 would take 12 GB.
   if (int64_t{w} * h > int64_t{8192} * 8192)
     throw ve::UsageError("--size " + spec + ": at most 8192 x 8192 = 67108864 pixels");
 }
@@ -65,9 +66,9 @@ int main(int argc, char** argv) {
   ve::add_version(app);
   std::string volume_path, labels_path, octree_path, scene_path, camera_path, size = "512x512", output;
   std::string frames_spec, shard, method = "cell", intersection = "exact", stats_path, depth_pattern, ids_pattern,
-                                  rays_pattern, est = "off", hole_fill = "off", footprint = "on", est_rule = "after-hit", packets = "on";
+                                  rays_pattern, behind_wall_pattern, est = "off", hole_fill = "off", footprint = "on", est_rule = "after-hit", packets = "on";
   int threads = 0, tile = ve::RenderOptions{}.tile_size, footprint_subcells = ve::RenderOptions{}.footprint_subcells,
-      png_compression = 1;
+      png_compression = 1, samples = 1;
   double footprint_min_pixels = ve::RenderOptions{}.footprint_min_pixels_per_cell,
          subcell_min_pixels = ve::RenderOptions{}.subcell_min_pixels_per_cell,
          est_min_pixels = ve::RenderOptions{}.est_min_pixels_per_cell;
@@ -97,6 +98,13 @@ int main(int argc, char** argv) {
   app.add_flag("--depth-any", depth_any, "Depth of the first hit of any surface, not only of opaque ones");
   app.add_option("--ids", ids_pattern, "Object-id images (16-bit PNG; 65535 where nothing is hit)");
   app.add_option("--rays", rays_pattern, "Local rays per pixel as a heat map (0 black .. 8 and more white)");
+  app.add_option("--behind-wall", behind_wall_pattern,
+                 "Distance behind the wall (float EXR, mm along the ray from the first crossing of a semi-transparent "
+                 "surface to the first opaque hit behind it, inf where there is none)");
+  app.add_option("--samples", samples,
+                 "Rays a pixel, colour averaged (anti-aliasing for frames to watch): 1, 4 (rotated grid), 9 or 16 "
+                 "(regular grid); depth, ids, behind-wall and rays from the centre ray")
+      ->check(CLI::IsMember({1, 4, 9, 16}))->capture_default_str();
   app.add_option("--est", est, "Early scan line termination (section 5.2): on | off")->check(CLI::IsMember({"on", "off"}));
   app.add_option("--footprint", footprint, "Cast local rays only inside the projections of surface cells: on | off")
       ->check(CLI::IsMember({"on", "off"}));
@@ -120,11 +128,20 @@ int main(int argc, char** argv) {
   app.add_option("--hole-fill", hole_fill, "Recover pixels EST left blank: on | off")->check(CLI::IsMember({"on", "off"}));
   app.add_option("--packets", packets, "Local rays eight at a time (on) or one at a time, as in the paper (off)")
       ->check(CLI::IsMember({"on", "off"}))->capture_default_str();
+  app.footer(
+      "The composite view (scene JSON, see lib/render/README.md): a surface's \"opacity\": {\"facing\": a, \"edge\": "
+      "b, \"exponent\": k} is a + (b - a)(1 - |n.v|)^k, so a semi-transparent wall is clearer where it faces the eye "
+      "and denser where seen edge-on; \"depth_cue\": {\"near_mm\": N, \"far_mm\": F} fades each colour towards "
+      "the background from N to F mm along the ray.\n"
+      "Legend of \"behind_wall_tint\": {\"color\": C, \"near_mm\": N, \"far_mm\": F}: an opaque object less "
+      "than N mm behind the wall (along the ray from the wall's first crossing) is drawn in C, fading linearly to its "
+      "own colour at F mm and beyond; e.g. [1, 0, 0], 5, 20: red under 5 mm, fading over 5 to 20 mm. The stats give "
+      "each frame's nearest such distance, its pixel and object.");
   return ve::run_tool(app, argc, argv, [&] {
     int w = 0, h = 0;
     parse_size(size, w, h);
     const std::vector<std::string> inputs{volume_path, labels_path, octree_path, scene_path, camera_path};
-    for (const auto& p : {output, depth_pattern, ids_pattern, rays_pattern})
+    for (const auto& p : {output, depth_pattern, ids_pattern, rays_pattern, behind_wall_pattern})
       if (!p.empty()) ve::format_frame(p, 0);  // validates the pattern
     if (!stats_path.empty()) ve::refuse_overwriting_inputs(stats_path, inputs);
 
@@ -156,6 +173,7 @@ int main(int argc, char** argv) {
     opt.est_min_pixels_per_cell = est_min_pixels;
     opt.hole_fill = hole_fill == "on";
     opt.packets = packets == "on";
+    opt.samples = samples;
     ve::Renderer renderer(scan, lp, octree, scene, opt, scene_path);
     ve::FrameImages img;
     img.width = w;
@@ -172,8 +190,24 @@ int main(int argc, char** argv) {
     stats["est_rule"] = est_rule;
     stats["est_min_pixels"] = opt.est_min_pixels_per_cell;
     stats["packets"] = opt.packets;
+    stats["samples"] = samples;
+    stats["sample_pattern"] = ve::sample_pattern(samples);
     stats["frames"] = nlohmann::json::array();
     std::vector<double> times, cpu, rays, packet_counts, cells, hits;
+    // The nearest opaque object behind the wall over the frames so far, e.g. to flag "the aorta is 3.2 mm behind the
+    // wall at frame 41".
+    nlohmann::json nearest_behind_wall = nullptr;
+    auto behind_wall_json = [&](const ve::FrameStats& st) {
+      nlohmann::json j = {{"pixels", st.behind_wall_pixels}, {"nearest_mm", nullptr}};
+      if (st.nearest_behind_wall_surface < 0) return j;
+      const ve::Surface& s = scene.surfaces[static_cast<std::size_t>(st.nearest_behind_wall_surface)];
+      j["nearest_mm"] = st.nearest_behind_wall_mm;
+      j["x"] = st.nearest_behind_wall_x;
+      j["y"] = st.nearest_behind_wall_y;
+      j["object"] = s.object;
+      j["name"] = s.name;
+      return j;
+    };
     // Per surface: its pixels, and for a masked object those whose crossing its label boundary made.
     auto surface_json = [&](const ve::FrameStats& st) {
       nlohmann::json list = nlohmann::json::array();
@@ -196,7 +230,8 @@ int main(int argc, char** argv) {
                           {"local_rays_per_pixel", to_json(summarize(rays))},
                           {"ray_packets", to_json(summarize(packet_counts))},
                           {"macro_cells_rasterized", to_json(summarize(cells))},
-                          {"pixels_hit", to_json(summarize(hits))}};
+                          {"pixels_hit", to_json(summarize(hits))},
+                          {"nearest_behind_wall", nearest_behind_wall}};
       nlohmann::json per_surface = nlohmann::json::array();
       for (std::size_t i = 0; i < scene.surfaces.size(); ++i)
         per_surface.push_back(
@@ -217,9 +252,12 @@ int main(int argc, char** argv) {
         ve::check_interrupted();
         const ve::FrameStats st = renderer.render(path[static_cast<std::size_t>(f)], img);
         const std::string out = ve::format_frame(output, f);
-        ve::refuse_overwriting_inputs(out, inputs);
+        for (const auto& p : {output, depth_pattern, ids_pattern, rays_pattern, behind_wall_pattern})
+          if (!p.empty()) ve::refuse_overwriting_inputs(ve::format_frame(p, f), inputs);
         ve::write_image_u8(out, w, h, 3, img.rgb.data(), png_compression);
         if (!depth_pattern.empty()) ve::write_image_f32(ve::format_frame(depth_pattern, f), w, h, 1, img.depth.data());
+        if (!behind_wall_pattern.empty())
+          ve::write_image_f32(ve::format_frame(behind_wall_pattern, f), w, h, 1, img.behind_wall.data());
         if (!ids_pattern.empty())
           ve::write_image_u16(ve::format_frame(ids_pattern, f), w, h, 1, img.ids.data(), png_compression);
         if (!rays_pattern.empty()) {
@@ -232,13 +270,21 @@ int main(int argc, char** argv) {
         stats["frames"].push_back({{"index", f},
                                    {"time_ms", st.time_ms},
                                    {"cpu_ms", st.cpu_ms},
+                                   {"samples", st.samples},
+                                   {"pixel_rays", st.pixel_rays},
                                    {"local_rays_per_pixel", st.local_rays_per_pixel},
                                    {"ray_packets", st.ray_packets},
                                    {"macro_cells_rasterized", st.macro_cells_rasterized},
                                    {"pixels_hit", st.pixels_hit},
                                    {"holes_detected", st.holes_detected},
                                    {"holes_filled", st.holes_filled},
-                                   {"surfaces", surface_json(st)}});
+                                   {"surfaces", surface_json(st)},
+                                   {"behind_wall", behind_wall_json(st)}});
+        if (st.nearest_behind_wall_surface >= 0 &&
+            (nearest_behind_wall.is_null() || st.nearest_behind_wall_mm < nearest_behind_wall["nearest_mm"].get<double>())) {
+          nearest_behind_wall = behind_wall_json(st);
+          nearest_behind_wall["frame"] = f;
+        }
         times.push_back(st.time_ms);
         cpu.push_back(st.cpu_ms);
         rays.push_back(st.local_rays_per_pixel);
