@@ -4,11 +4,12 @@
 #
 #   scripts/flythrough.sh --ct SCAN [--segmentation SEG [--structures a,b,...] [--ml]] [--to carina|left|right|
 #                         end|X,Y,Z] [--return] [--frames N] [--size WxH] [--output DIR] [--build DIR] [--threads T]
-#                         [--demo]
+#                         [--samples 1|4|9|16] [--demo]
 #
 # SCAN: a volume file (NIfTI, NRRD, MetaImage) or a DICOM series folder. SEG: the background objects from a
 # segmentation made elsewhere, with its names and colours (vesegment import), instead of competitive growing.
-# --demo: the bundled chest-cta, 24 frames of 384x384 (what `make demo` runs). Outputs in --output (default
+# --demo: the bundled chest-cta, 24 frames of 384x384 (what `make demo` runs). --samples: rays a pixel, for frames
+# meant to be watched (4 by default: the rotated grid; verender --help). Outputs in --output (default
 # out/flythrough): airway.nrrd and airway.json (the landmarks), path.json, scene-labels.nrrd, scene.veoct, both.json
 # (the scene), frames/frame_NNNN.png, rays/rays_NNNN.png, stats.json, contact-sheet.png, flythrough.mp4. Exit 1 when
 # the scan shows no airway.
@@ -19,6 +20,7 @@ out=$here/out/flythrough
 frames=100
 size=512x512
 threads=0
+samples=4
 ct=
 to=carina
 back=()
@@ -36,7 +38,8 @@ while [[ $# -gt 0 ]]; do
     --frames) frames=$2; shift ;;
     --size) size=$2; shift ;;
     --threads) threads=$2; shift ;;
-    -h|--help) sed -n '2,14p' "$0"; exit 0 ;;
+    --samples) samples=$2; shift ;;
+    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
     *) echo "flythrough.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
   shift
@@ -55,7 +58,7 @@ scan=$(ls -d "$out"/ct* | head -1)
 step "render $frames frames of $size"
 rm -rf "$out/frames" "$out/rays"
 "$bin/verender" --volume "$scan" --labels "$out/scene-labels.nrrd" --octree "$out/scene.veoct" --scene "$out/both.json" \
-  --camera "$out/path.json" --size "$size" --threads "$threads" --output "$out/frames/frame_%04d.png" \
+  --camera "$out/path.json" --size "$size" --threads "$threads" --samples "$samples" --output "$out/frames/frame_%04d.png" \
   --rays "$out/rays/rays_%04d.png" --stats "$out/stats.json"
 
 step "contact sheet"

@@ -170,6 +170,10 @@ inline void HostileInput::make_inputs() {
 
   spit(at("scene.json"), R"({"surfaces": [{"name": "sphere", "object": 0, "threshold": 0, "opacity": 1},
     {"name": "left", "object": 1, "threshold": 0, "color": [0.2, 0.4, 1], "opacity": 0.5}]})");
+  spit(at("scene-composite.json"),
+       R"({"surfaces": [{"name": "left", "object": 1, "threshold": 0, "opacity": {"facing": 0.1, "edge": 0.8}},
+    {"name": "sphere", "object": 0, "threshold": 0}], "depth_cue": {"near_mm": 1, "far_mm": 50},
+    "behind_wall_tint": {"color": [1, 1, 0], "near_mm": 1, "far_mm": 4}})");
   std::vector<ve::CameraFrame> frames(3);
   for (std::size_t i = 0; i < frames.size(); ++i) {
     frames[i].eye = {centre[0] - 40.0 + 5.0 * double(i), centre[1], centre[2]};
@@ -309,6 +313,12 @@ inline void HostileInput::make_inputs() {
   spit(at("scene-colour.json"), R"({"surfaces": [{"threshold": 0, "color": [2, 0, 0]}]})");
   spit(at("scene-opacity.json"), R"({"surfaces": [{"threshold": 0, "opacity": 0}]})");
   spit(at("scene-string-threshold.json"), R"({"surfaces": [{"threshold": "high"}]})");
+  spit(at("scene-view-opacity.json"), R"({"surfaces": [{"threshold": 0, "opacity": {"facing": 0.1, "edge": 2}}]})");
+  spit(at("scene-view-opacity-key.json"),
+       R"({"surfaces": [{"threshold": 0, "opacity": {"facing": 0.1, "edge": 0.8, "power": 2}}]})");
+  spit(at("scene-depth-cue.json"), R"({"surfaces": [{"threshold": 0}], "depth_cue": {"near_mm": 50, "far_mm": 5}})");
+  spit(at("scene-tint-nan.json"),
+       R"({"surfaces": [{"threshold": 0}], "behind_wall_tint": {"color": [1, 0, 0], "near_mm": NaN, "far_mm": 5}})");
   spit(at("scene-misspelt-key.json"), R"({"surfaces": [{"threshold": 0, "colour": [1, 0, 0]}]})");
   spit(at("scene-huge-threshold.json"), R"({"surfaces": [{"threshold": 1e300}]})");
   spit(at("camera-misspelt-key.json"), R"({"frames": [{"eye": [0, 0, 0], "look_at": [1, 0, 0], "fov": 30}]})");
