@@ -15,29 +15,15 @@
 #include <string>
 #include <vector>
 
+#include "io/image_testing.h"
+
 namespace ve::vecompare_testing {
 
 inline const std::string kImages = std::string(VE_TESTDATA_DIR) + "/images/";
 inline const std::string kVecompare = std::string(VE_TOOLS_DIR) + "/vecompare";
 
-class TempDir {
- public:
-  TempDir() {
-    path_ = std::filesystem::temp_directory_path() /
-            ("ve_vecompare_test_" + std::to_string(::getpid()) + "_" + std::to_string(counter_++));
-    std::filesystem::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
-  std::string file(const std::string& name) const { return (path_ / name).string(); }
-  const std::filesystem::path& path() const { return path_; }
-
- private:
-  static inline int counter_ = 0;
-  std::filesystem::path path_;
-};
+// A temporary folder removed at the end (the image tests' own).
+using ve::testing::TempDir;
 
 inline std::string slurp(const std::string& path) {
   std::ifstream f(path, std::ios::binary);

@@ -223,6 +223,9 @@ AirwaySegmentation segment_airway(const Volume& ct, const AirwayOptions& options
     visit_scalars(ct, sweep);
   if (!chosen || chosen->kept == 0)
     throw InputError("", "no trachea found in " + file + ": the air at the trachea's place does not grow into a tube");
+  // The sweep's scratch (4 bytes a voxel each) goes before airway_tree() takes its own.
+  std::vector<int32_t>().swap(order_of);
+  std::vector<float>().swap(field);
   out.threshold = chosen_threshold;
   out.leak_stopped = out.leak_stopped || chosen->leaks > 0;
   out.lumen.assign(static_cast<std::size_t>(g.voxel_count()), 0);
