@@ -81,9 +81,10 @@ RefineResult refine_boundaries(const Volume& scan, const std::vector<uint16_t>& 
   int64_t popped = 0;
   while (!queue.empty()) {
     if ((++popped & 0xfffff) == 0) check_interrupted();
-    const auto [value, negative, l] = queue.top();
+    const auto [value, negative, popped_label] = queue.top();
     queue.pop();
     const int64_t v = -negative;
+    const uint16_t l = popped_label;  // a structured binding cannot be captured by the lambda below under clang 14
     if (grown[static_cast<std::size_t>(v)] || static_cast<double>(value) < threshold[l]) continue;
     grown[static_cast<std::size_t>(v)] = l;
     for_neighbours(v, [&](int64_t w) {
