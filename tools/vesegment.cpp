@@ -27,7 +27,8 @@ struct GrowArgs {
 // The median and 90th percentile of the scan over one label, from a histogram of 4096 bins over the scan's range:
 // what tells bone (cortex far above 600 HU) from contrast-filled blood in the report.
 std::pair<double, double> value_percentiles(const ve::Volume& ct, const std::vector<uint16_t>& labels, uint32_t label) {
-  const auto [lo, hi] = ct.value_range();
+  const std::pair<double, double> range = ct.value_range();
+  const double lo = range.first, hi = range.second;  // not a structured binding: clang 14 cannot capture one
   constexpr int kBins = 4096;
   const double width = hi > lo ? (hi - lo) / kBins : 1.0;
   std::vector<int64_t> hist(kBins, 0);
