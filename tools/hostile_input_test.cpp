@@ -92,6 +92,8 @@ std::vector<Case> volume_cases() {
       {"metaimage data file a FIFO", octree("--volume fifo-data.mhd"), 1, "fifo-data.mhd", {"fifo.raw"}},
       // DICOM
       {"dicom slice without a position", octree("--volume broken-series"), 1, "broken-series", {"slice-2.dcm"}},
+      {"dicom slice cut inside its header", octree("--volume cut-series"), 1, "cut-series", {"slice-2.dcm"}},
+      {"dicom file GDCM asserts on", octree("--volume gdcm-assert"), 1, "gdcm-assert", {"odd.dcm"}},
       // Other volume inputs
       {"volume missing", octree("--volume no-such-scan.nrrd"), 1, "no-such-scan.nrrd"},
       {"volume folder without DICOM", octree("--volume not-dicom"), 1, "not-dicom"},

@@ -287,6 +287,14 @@ inline void HostileInput::make_inputs() {
     std::memcpy(&length, second.data() + tag + 6, 2);
     std::fill_n(second.begin() + static_cast<std::ptrdiff_t>(tag + 8), length, 'x');
     spit(at("broken-series") / "slice-2.dcm", second);
+    // The second slice cut inside its header, where GDCM would fail an assertion.
+    fs::create_directories(at("cut-series"));
+    fs::copy_file(slices[0], at("cut-series") / "slice-1.dcm");
+    spit(at("cut-series") / "slice-2.dcm", slurp(slices[1]).substr(0, 1000));
+    // A file whose structure is sound but whose Recognition Code fails an assertion deep inside GDCM.
+    fs::create_directories(at("gdcm-assert"));
+    fs::copy_file(std::string(VE_TESTDATA_DIR) + "/fuzz/dicom_structure_fuzz/gdcm-asserts-on-recognition-code.dcm",
+                  at("gdcm-assert") / "odd.dcm");
   }
 
   // ---- Octree files

@@ -7,12 +7,19 @@
 #include <gdcmTag.h>
 #include <gdcmTrace.h>
 
+#include <errno.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <map>
 #include <set>
 
+#include "io/dicom_structure.h"
 #include "io/volume_io.h"
 #include "io/volume_io_detail.h"
 
@@ -79,23 +86,77 @@ ScalarType stored_type(const gdcm::PixelFormat& pf, const std::string& file) {
                              " pixels are not supported");
 }
 
-// Reads one file's pixels into `dst`, which holds exactly `bytes`.
-const gdcm::Image& decode(gdcm::ImageReader& reader, const std::string& file) {
+// Debian builds GDCM with its assertions on, and some malformed files (a wrong Recognition Code, an unknown
+// media storage) fail one deep in the reader: abort() would end the tool with a crash and a line of GDCM's source.
+// While GDCM reads a file, this guard turns that abort into the tools' one line, naming the folder and the file,
+// and exit code 1 (bad input). GDCM's own message goes to /dev/null for that time. The structure walk
+// (io/dicom_structure.h) refuses what it can with an ordinary InputError first; this is for the rest.
+class GdcmAbortGuard {
+ public:
+  // `subject` is what the message names, e.g. "FOLDER: its slice file NAME".
+  explicit GdcmAbortGuard(const std::string& subject) {
+    const std::string line = std::string(program_invocation_short_name) + ": " + subject +
+                             ": GDCM cannot read it (an internal check failed on a malformed header)\n";
+    std::snprintf(message_, sizeof message_, "%s", line.c_str());
+    std::fflush(stderr);
+    saved_stderr_ = ::dup(2);
+    const int null = ::open("/dev/null", O_WRONLY);
+    if (saved_stderr_ >= 0 && null >= 0) ::dup2(null, 2);
+    if (null >= 0) ::close(null);
+    struct sigaction action {};
+    action.sa_handler = &GdcmAbortGuard::on_abort;
+    sigemptyset(&action.sa_mask);
+    ::sigaction(SIGABRT, &action, &previous_);
+  }
+  ~GdcmAbortGuard() {
+    ::sigaction(SIGABRT, &previous_, nullptr);
+    std::fflush(stderr);
+    if (saved_stderr_ >= 0) {
+      ::dup2(saved_stderr_, 2);
+      ::close(saved_stderr_);
+    }
+  }
+  GdcmAbortGuard(const GdcmAbortGuard&) = delete;
+  GdcmAbortGuard& operator=(const GdcmAbortGuard&) = delete;
+
+ private:
+  static void on_abort(int) {
+    if (saved_stderr_ >= 0) ::dup2(saved_stderr_, 2);
+    const ssize_t written = ::write(2, message_, std::strlen(message_));
+    (void)written;
+    ::_exit(1);
+  }
+
+  // Read by the signal handler: plain static storage, set before the handler can run.
+  static inline char message_[2048] = {};
+  static inline int saved_stderr_ = -1;
+  struct sigaction previous_ {};
+};
+
+std::string slice_subject(const std::string& folder, const std::string& file) {
+  return folder + ": its slice file " + fs::path(file).filename().string();
+}
+
+const gdcm::Image& decode(gdcm::ImageReader& reader, const std::string& folder, const std::string& file) {
   reader.SetFileName(file.c_str());
+  const GdcmAbortGuard guard(slice_subject(folder, file));
   if (!reader.Read()) throw InputError(file, "GDCM cannot read this file's image");
   return reader.GetImage();
 }
 
-void copy_pixels(const gdcm::Image& img, std::byte* dst, std::size_t bytes, const std::string& file) {
+// Copies one file's pixels into `dst`, which holds exactly `bytes`.
+void copy_pixels(const gdcm::Image& img, std::byte* dst, std::size_t bytes, const std::string& folder,
+                 const std::string& file) {
   if (img.GetBufferLength() != bytes)
     throw InputError(file, "pixel data of " + std::to_string(img.GetBufferLength()) + " bytes, " +
                                std::to_string(bytes) + " expected");
+  const GdcmAbortGuard guard(slice_subject(folder, file));
   if (!img.GetBuffer(reinterpret_cast<char*>(dst))) throw InputError(file, "GDCM cannot decode the pixel data");
 }
 
 Volume read_single_file(const std::string& dir, const std::string& file, const ReadOptions& options) {
   gdcm::ImageReader reader;
-  const gdcm::Image& img = decode(reader, file);
+  const gdcm::Image& img = decode(reader, dir, file);
   if (img.GetNumberOfDimensions() < 3 || img.GetDimension(2) < 2)
     throw InputError(dir, "a single 2-D slice: a volume needs at least two");
   Grid g;
@@ -116,7 +177,7 @@ Volume read_single_file(const std::string& dir, const std::string& file, const R
   const ScalarType type = stored_type(img.GetPixelFormat(), file);
   const std::uint64_t bytes = io::checked_byte_count(g.size, scalar_size(type), options.max_bytes, file);
   Volume v(g, type);
-  copy_pixels(img, v.bytes(), bytes, file);
+  copy_pixels(img, v.bytes(), bytes, dir, file);
   const io::Rescale r{img.GetSlope(), img.GetIntercept()};
   return io::apply_rescale(std::move(v), std::span<const io::Rescale>(&r, 1), file);
 }
@@ -140,10 +201,16 @@ Volume read_series(const std::string& dir, const ReadOptions& options) {
   gdcm::Trace::ErrorOff();
   gdcm::Trace::DebugOff();
 
+  // Before GDCM sees a file: its assertions abort on a file cut inside the header.
+  std::erase_if(files, [](const std::string& f) { return !io::check_dicom_structure(f); });
+  if (files.empty()) throw InputError(dir, "no DICOM files in the folder");
   gdcm::Scanner scanner;
   for (const gdcm::Tag& t : {kSeriesUid, kPosition, kOrientation, kRows, kColumns, kPixelSpacing, kFrames})
     scanner.AddTag(t);
-  scanner.Scan(files);
+  {
+    const GdcmAbortGuard guard(dir + ": one of its files");
+    scanner.Scan(files);
+  }
   std::vector<std::string> dicom;
   for (const std::string& f : files)
     if (scanner.IsKey(f.c_str())) dicom.push_back(f);
@@ -169,6 +236,8 @@ Volume read_series(const std::string& dir, const ReadOptions& options) {
 
   std::vector<Slice> slices;
   for (const std::string& f : dicom) {
+    if (value(f, kRows).empty() || value(f, kColumns).empty())
+      throw InputError(f, "no image size (Rows, Columns) in its header: not an image, or cut short");
     if (value(f, kRows) != rows || value(f, kColumns) != cols)
       throw InputError(dir, "the folder mixes image sizes (" + cols + " x " + rows + " in " + fs::path(first).filename().string() +
                                 ", " + value(f, kColumns) + " x " + value(f, kRows) + " in " +
@@ -227,7 +296,7 @@ Volume read_series(const std::string& dir, const ReadOptions& options) {
   for (int64_t k = 0; k < n; ++k) {
     const std::string& f = slices[k].file;
     gdcm::ImageReader reader;
-    const gdcm::Image& img = decode(reader, f);
+    const gdcm::Image& img = decode(reader, dir, f);
     if (img.GetDimension(0) != static_cast<unsigned>(g.size[0]) || img.GetDimension(1) != static_cast<unsigned>(g.size[1]))
       throw InputError(f, "image size differs from its header");
     const ScalarType t = stored_type(img.GetPixelFormat(), f);
@@ -238,7 +307,7 @@ Volume read_series(const std::string& dir, const ReadOptions& options) {
     } else if (t != v.type()) {
       throw InputError(dir, "the folder mixes pixel types");
     }
-    copy_pixels(img, v.bytes() + static_cast<std::size_t>(k) * slice_bytes, slice_bytes, f);
+    copy_pixels(img, v.bytes() + static_cast<std::size_t>(k) * slice_bytes, slice_bytes, dir, f);
     rescale.push_back({img.GetSlope(), img.GetIntercept()});
   }
   return io::apply_rescale(std::move(v), rescale, dir);

@@ -193,5 +193,38 @@ TEST(Dicom, BadFoldersAreRefusedWithTheirName) {
   }
 }
 
+// Debian's GDCM asserts (aborting the process) on a file cut inside its header; every cut must instead be refused
+// in one line that names the folder and the slice.
+TEST(Dicom, ASliceCutAnywhereOrWithABrokenLengthIsRefused) {
+  const auto files = pelvis_files();
+  const std::string whole = read_bytes(files[1].string());
+  std::size_t pixel_data = whole.find(std::string("\xe0\x7f\x10\x00", 4));
+  ASSERT_NE(pixel_data, std::string::npos);
+  TempDir dir;
+  copy_slice(files[0], dir.path() / "a.dcm");
+  int refused = 0;
+  for (std::size_t cut = 135; cut < pixel_data + 64; cut += 13) {
+    write_bytes(dir.file("b.dcm"), whole.substr(0, cut));
+    expect_input_error_naming_both([&] { read_dicom_series(dir.path().string()); }, dir.path().string(), "b.dcm",
+                                   "its slice file b.dcm: ");
+    ++refused;
+  }
+  EXPECT_GT(refused, 50);
+  // Cut inside the preamble, the file is no DICOM: the folder holds one slice.
+  for (std::size_t cut : {0, 7, 64, 127, 131}) {
+    write_bytes(dir.file("b.dcm"), whole.substr(0, cut));
+    expect_input_error([&] { read_dicom_series(dir.path().string()); }, dir.path().string(), "a single 2-D slice");
+  }
+  // A length field made huge: the element would run past the end of the file.
+  std::string broken = whole;
+  const std::size_t rows = broken.find(std::string("\x28\x00\x10\x00US", 6));
+  ASSERT_NE(rows, std::string::npos);
+  broken[rows + 6] = '\xff';
+  broken[rows + 7] = '\x7f';
+  write_bytes(dir.file("b.dcm"), broken);
+  expect_input_error_naming_both([&] { read_dicom_series(dir.path().string()); }, dir.path().string(), "b.dcm",
+                                 "not a readable DICOM file");
+}
+
 }  // namespace
 }  // namespace ve

@@ -11,32 +11,15 @@
 #include <string_view>
 
 #include "core/error.h"
+#include "core/fuzz_scratch.h"
 #include "io/volume_io.h"
 
 namespace {
 
 constexpr std::string_view kSeparator = "\n----DATA----\n";
 
-struct Scratch {
-  std::filesystem::path dir;
-  Scratch() {
-    dir = std::filesystem::temp_directory_path() / ("ve-fuzz-mha-" + std::to_string(::getpid()));
-    std::filesystem::create_directories(dir);
-  }
-  ~Scratch() {
-    std::error_code ec;
-    std::filesystem::remove_all(dir, ec);
-  }
-  std::string write(const std::string& name, std::string_view bytes) const {
-    const std::string path = (dir / name).string();
-    // A new file rather than a truncated one: ext4 flushes a file that is truncated and rewritten on close,
-    // which made each input cost milliseconds.
-    std::error_code ec;
-    std::filesystem::remove(path, ec);
-    std::ofstream f(path, std::ios::binary | std::ios::trunc);
-    f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    return path;
-  }
+struct Scratch : ve::fuzzing::ScratchFolder {
+  Scratch() : ScratchFolder("mha") {}
 };
 
 }  // namespace

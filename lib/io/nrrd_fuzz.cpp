@@ -9,30 +9,13 @@
 #include <string>
 
 #include "core/error.h"
+#include "core/fuzz_scratch.h"
 #include "io/volume_io.h"
 
 namespace {
 
-struct Scratch {
-  std::filesystem::path dir;
-  Scratch() {
-    dir = std::filesystem::temp_directory_path() / ("ve-fuzz-nrrd-" + std::to_string(::getpid()));
-    std::filesystem::create_directories(dir);
-  }
-  ~Scratch() {
-    std::error_code ec;
-    std::filesystem::remove_all(dir, ec);
-  }
-  std::string write(const std::string& name, const uint8_t* data, size_t size) const {
-    const std::string path = (dir / name).string();
-    // A new file rather than a truncated one: ext4 flushes a file that is truncated and rewritten on close,
-    // which made each input cost milliseconds.
-    std::error_code ec;
-    std::filesystem::remove(path, ec);
-    std::ofstream f(path, std::ios::binary | std::ios::trunc);
-    f.write(reinterpret_cast<const char*>(data), static_cast<std::streamsize>(size));
-    return path;
-  }
+struct Scratch : ve::fuzzing::ScratchFolder {
+  Scratch() : ScratchFolder("nrrd") {}
 };
 
 }  // namespace

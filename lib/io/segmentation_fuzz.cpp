@@ -10,36 +10,21 @@
 #include <string>
 
 #include "core/error.h"
+#include "core/fuzz_scratch.h"
 #include "io/segmentation_detail.h"
 #include "io/segmentation_io.h"
 
 namespace {
 
-struct Scratch {
-  std::filesystem::path dir;
-  Scratch() {
-    dir = std::filesystem::temp_directory_path() / ("ve-fuzz-segmentation-" + std::to_string(::getpid()));
-    std::filesystem::create_directories(dir);
-  }
-  ~Scratch() {
-    std::error_code ec;
-    std::filesystem::remove_all(dir, ec);
-  }
-  std::string write(const std::string& name, const uint8_t* data, size_t size) const {
-    const std::string path = (dir / name).string();
-    std::error_code ec;
-    std::filesystem::remove(path, ec);
-    std::ofstream f(path, std::ios::binary | std::ios::trunc);
-    f.write(reinterpret_cast<const char*>(data), static_cast<std::streamsize>(size));
-    return path;
-  }
+struct Scratch : ve::fuzzing::ScratchFolder {
+  Scratch() : ScratchFolder("segmentation") {}
 };
 
 void round_trip(const ve::Segmentation& seg, const Scratch& scratch) {
   const ve::FlatSegmentation flat = ve::flatten(seg);
   (void)flat;
   if (seg.segments.empty()) return;
-  const std::string out = (scratch.dir / "again.seg.nrrd").string();
+  const std::string out = (scratch.path() / "again.seg.nrrd").string();
   ve::write_slicer_segmentation(seg, out);
   const ve::Segmentation back = ve::read_slicer_segmentation(out);
   if (back.segments.size() != seg.segments.size()) __builtin_trap();
