@@ -61,22 +61,7 @@ rm -rf "$out/frames" "$out/rays"
   --camera "$out/path.json" --size "$size" --threads "$threads" --samples "$samples" --output "$out/frames/frame_%04d.png" \
   --rays "$out/rays/rays_%04d.png" --stats "$out/stats.json"
 
-step "contact sheet"
-mapfile -t all < <(ls "$out"/frames/frame_*.png)
-pick=()
-n=${#all[@]}
-count=$(( n < 12 ? n : 12 ))
-for ((i = 0; i < count; ++i)); do pick+=("${all[$(( i * n / count ))]}"); done
-montage "${pick[@]}" -tile 6x -geometry 192x192+2+2 -background '#202020' "$out/.contact-sheet.tmp.png"
-mv "$out/.contact-sheet.tmp.png" "$out/contact-sheet.png"
-
-if command -v ffmpeg >/dev/null 2>&1; then
-  step "video"
-  ffmpeg -loglevel error -y -framerate 12 -i "$out/frames/frame_%04d.png" -pix_fmt yuv420p "$out/.flythrough.tmp.mp4"
-  mv "$out/.flythrough.tmp.mp4" "$out/flythrough.mp4"
-else
-  echo "flythrough.sh: ffmpeg is not installed (make deps installs it): no video" >&2
-fi
+"$here/scripts/frames-to-video.sh" "$out"
 t1=$(date +%s.%N)
 python3 - "$out/stats.json" "$out/airway.json" "$t0" "$t1" <<'PY'
 import json, sys

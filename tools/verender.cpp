@@ -13,33 +13,13 @@
 #include "octree/octree.h"
 #include "core/progress.h"
 #include "render/renderer.h"
+#include "render/render_stats.h"
 #include "render/scene.h"
+#include "verender/commands.h"
 #include "io/scene_data.h"
 #include "tool_main.h"
 
 namespace {
-
-struct Summary {
-  double min = 0, max = 0, mean = 0, median = 0;
-};
-
-Summary summarize(std::vector<double> v) {
-  Summary s;
-  if (v.empty()) return s;
-  std::sort(v.begin(), v.end());
-  s.min = v.front();
-  s.max = v.back();
-  double sum = 0;
-  for (double x : v) sum += x;
-  s.mean = sum / static_cast<double>(v.size());
-  const std::size_t n = v.size();
-  s.median = n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-  return s;
-}
-
-nlohmann::json to_json(const Summary& s) {
-  return {{"min", s.min}, {"max", s.max}, {"mean", s.mean}, {"median", s.median}};
-}
 
 void parse_size(const std::string& spec, int& w, int& h) {
   const auto x = spec.find('x');
@@ -62,6 +42,7 @@ void parse_size(const std::string& spec, int& w, int& h) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  if (argc > 1 && std::string(argv[1]) == "merge-stats") return verender::run_merge_stats(argc - 1, argv + 1);
   CLI::App app{"Renders iso-surfaces of a CT scan along a camera path by cell-based first-hit ray casting.", "verender"};
   ve::add_version(app);
   std::string volume_path, labels_path, octree_path, scene_path, camera_path, size = "512x512", output;
@@ -136,7 +117,10 @@ int main(int argc, char** argv) {
       "Legend of \"behind_wall_tint\": {\"color\": C, \"near_mm\": N, \"far_mm\": F}: an opaque object less "
       "than N mm behind the wall (along the ray from the wall's first crossing) is drawn in C, fading linearly to its "
       "own colour at F mm and beyond; e.g. [1, 0, 0], 5, 20: red under 5 mm, fading over 5 to 20 mm. The stats give "
-      "each frame's nearest such distance, its pixel and object.");
+      "each frame's nearest such distance, its pixel and object.\n"
+      "Shards: runs with --shard I/N (or --frames A-B) write the same frames, depth and id images as one run, byte for "
+      "byte; `verender merge-stats --output ALL.json SHARD.json...` merges their --stats files into the one run's "
+      "(times aside).");
   return ve::run_tool(app, argc, argv, [&] {
     int w = 0, h = 0;
     parse_size(size, w, h);
@@ -193,10 +177,6 @@ int main(int argc, char** argv) {
     stats["samples"] = samples;
     stats["sample_pattern"] = ve::sample_pattern(samples);
     stats["frames"] = nlohmann::json::array();
-    std::vector<double> times, cpu, rays, packet_counts, cells, hits;
-    // The nearest opaque object behind the wall over the frames so far, e.g. to flag "the aorta is 3.2 mm behind the
-    // wall at frame 41".
-    nlohmann::json nearest_behind_wall = nullptr;
     auto behind_wall_json = [&](const ve::FrameStats& st) {
       nlohmann::json j = {{"pixels", st.behind_wall_pixels}, {"nearest_mm", nullptr}};
       if (st.nearest_behind_wall_surface < 0) return j;
@@ -221,27 +201,12 @@ int main(int argc, char** argv) {
       }
       return list;
     };
-    std::vector<int64_t> total_pixels(scene.surfaces.size(), 0), total_boundary(scene.surfaces.size(), 0);
+    nlohmann::json surface_names = nlohmann::json::array();
+    for (const ve::Surface& s : scene.surfaces) surface_names.push_back({{"name", s.name}, {"object", s.object}});
     auto write_stats = [&](bool interrupted) {
       if (stats_path.empty()) return;
-      stats["summary"] = {{"frames", times.size()},
-                          {"time_ms", to_json(summarize(times))},
-                          {"cpu_ms", to_json(summarize(cpu))},
-                          {"local_rays_per_pixel", to_json(summarize(rays))},
-                          {"ray_packets", to_json(summarize(packet_counts))},
-                          {"macro_cells_rasterized", to_json(summarize(cells))},
-                          {"pixels_hit", to_json(summarize(hits))},
-                          {"nearest_behind_wall", nearest_behind_wall}};
-      nlohmann::json per_surface = nlohmann::json::array();
-      for (std::size_t i = 0; i < scene.surfaces.size(); ++i)
-        per_surface.push_back(
-            {{"name", scene.surfaces[i].name},
-             {"object", scene.surfaces[i].object},
-             {"pixels", total_pixels[i]},
-             {"mask_boundary_pixels", total_boundary[i]},
-             {"mask_boundary_fraction",
-              total_pixels[i] > 0 ? static_cast<double>(total_boundary[i]) / static_cast<double>(total_pixels[i]) : 0.0}});
-      stats["summary"]["surfaces"] = per_surface;
+      // From the frames' entries alone, as `verender merge-stats` computes it for shards.
+      stats["summary"] = ve::render_stats_summary(stats["frames"], surface_names);
       stats["interrupted"] = interrupted;
       ve::write_file_atomically(stats_path, stats.dump(1) + "\n");
     };
@@ -280,21 +245,6 @@ int main(int argc, char** argv) {
                                    {"holes_filled", st.holes_filled},
                                    {"surfaces", surface_json(st)},
                                    {"behind_wall", behind_wall_json(st)}});
-        if (st.nearest_behind_wall_surface >= 0 &&
-            (nearest_behind_wall.is_null() || st.nearest_behind_wall_mm < nearest_behind_wall["nearest_mm"].get<double>())) {
-          nearest_behind_wall = behind_wall_json(st);
-          nearest_behind_wall["frame"] = f;
-        }
-        times.push_back(st.time_ms);
-        cpu.push_back(st.cpu_ms);
-        rays.push_back(st.local_rays_per_pixel);
-        packet_counts.push_back(static_cast<double>(st.ray_packets));
-        cells.push_back(static_cast<double>(st.macro_cells_rasterized));
-        hits.push_back(static_cast<double>(st.pixels_hit));
-        for (std::size_t i = 0; i < scene.surfaces.size(); ++i) {
-          total_pixels[i] += st.surface_pixels[i];
-          total_boundary[i] += st.mask_boundary_pixels[i];
-        }
         write_stats(false);
         progress.update(++done);
       }

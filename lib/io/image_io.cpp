@@ -42,6 +42,10 @@ void write_pixels(const std::string& path, int width, int height, int channels, 
   if (!out) throw InputError(path, "no image format for this file extension: " + one_line(OIIO::geterror()));
   OIIO::ImageSpec spec(width, height, channels, stored);
   if (png_compression >= 0) spec.attribute("png:compressionLevel", std::min(png_compression, 9));
+  // OpenEXR and TIFF otherwise stamp the time of writing into the header (capDate, DateTime), so that two runs, or
+  // the shards of one run, would write different files for the same pixels. An empty date keeps outputs a pure
+  // function of the pixels, comparable with cmp.
+  spec.attribute("DateTime", "");
   if (!out->open(temp, spec)) throw InputError(path, one_line(replace_all(out->geterror(), temp, path)));
   const bool wrote = out->write_image(given, data);
   const bool closed = out->close();

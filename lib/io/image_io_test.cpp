@@ -1,5 +1,6 @@
 #include "io/image_io.h"
 
+#include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -33,6 +34,25 @@ TEST(ImageIo, PngCompressionLevelChangesTheFileNotThePixels) {
     ASSERT_EQ(img.channels, 3);
     for (std::size_t i = 0; i < rgb.size(); ++i)
       ASSERT_EQ(static_cast<int>(img.pixels[i] * 255.0f + 0.5f), rgb[i]) << path << " value " << i;
+  }
+  std::filesystem::remove_all(dir);
+}
+
+// Shards of one render must write the same bytes as a single run (cmp), so no header may hold the time of writing:
+// OpenEXR's capDate and TIFF's DateTime would otherwise.
+TEST(ImageIo, FloatImagesCarryNoDateOfWriting) {
+  const auto dir = std::filesystem::temp_directory_path() / ("ve-image-io-date-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const std::vector<float> depth{1.5f, 2.5f, 3.5f, 4.5f, 5.5f, 6.5f};
+  for (const char* name : {"depth.exr", "depth.tif"}) {
+    const std::string path = (dir / name).string();
+    write_image_f32(path, 3, 2, 1, depth.data());
+    auto in = OIIO::ImageInput::open(path);
+    ASSERT_TRUE(in) << path;
+    EXPECT_EQ(in->spec().get_string_attribute("DateTime"), "") << path;
+    in->close();
+    const Image back = read_image(path);
+    EXPECT_EQ(back.pixels, depth) << path;
   }
   std::filesystem::remove_all(dir);
 }

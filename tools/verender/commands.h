@@ -1,0 +1,9 @@
+// verender's subcommands besides rendering (which keeps the plain `verender --volume ...` command line).
+#pragma once
+
+namespace verender {
+
+// `verender merge-stats --output ALL.json SHARD.json...`: argv[0] is "merge-stats".
+int run_merge_stats(int argc, char** argv);
+
+}  // namespace verender
