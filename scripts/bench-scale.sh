@@ -13,7 +13,7 @@
 # time, CPU time (user + sys), peak memory, time per voxel, and the ratio of time per voxel to chest-cta's; the
 # peers' times; the machine and its load at the start and the end. Scans and outputs go to WORK (default
 # /tmp/ve-bench-scale; the resampled scans are reused when present, about 2.5 GB in all). Needs /usr/bin/python3
-# with numpy and nibabel (make deps); the peers need libvtk9-dev and libembree-dev (their README). Exit 1 when a
+# with numpy and nibabel (make deps); for the peers it installs libvtk9-dev and libembree-dev. Exit 1 when a
 # step fails (its log is named).
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
@@ -138,6 +138,8 @@ if (( with_peers )); then
     echo "bench-scale.sh: $peers: no peer sources; --no-peers to skip them" >&2
     exit 1
   fi
+  # The peers' own Debian packages (their README), installed when missing as for `make deps`.
+  "$here/scripts/install-deps.sh" libvtk9-dev libembree-dev libpng-dev zlib1g-dev
   note "building the peers from $peers"
   if ! { cmake -S "$peers" -B "$work/peer-build" -DCMAKE_BUILD_TYPE=Release && cmake --build "$work/peer-build" -j 2; } \
        >"$work/peer-build.log" 2>&1; then
