@@ -7,7 +7,10 @@
 # peers in the same run on the same scans: VTK's flying edges (2 threads) and Embree (BVH build and 512x512 frames
 # on the endoscopic camera, 2 threads) from /work/shared/peers/render, built here from its sources.
 #
-#   scripts/bench-scale.sh [--clinical] [--no-peers] [--build DIR] [--work DIR] [--results DIR] [--peers DIR]
+#   scripts/bench-scale.sh [--clinical] [--no-peers] [--samples N] [--build DIR] [--work DIR] [--results DIR]
+#                          [--peers DIR]
+#
+# --samples: flythrough.sh's rays a pixel (default 4, its own default; 1 renders about 4 times faster).
 #
 # Writes RESULTS/bench-scale.md and RESULTS/bench-scale.json (default scripts/results): per scan and step the wall
 # time, CPU time (user + sys), peak memory, time per voxel, and the ratio of time per voxel to chest-cta's; the
@@ -23,15 +26,17 @@ results=$here/scripts/results
 peers=/work/shared/peers/render
 clinical=0
 with_peers=1
+fly_samples=4
 while [[ $# -gt 0 ]]; do
   case $1 in
     --clinical) clinical=1 ;;
     --no-peers) with_peers=0 ;;
+    --samples) fly_samples=$2; shift ;;
     --build) build=$(cd "$2" && pwd); shift ;;
     --work) work=$2; shift ;;
     --results) results=$2; shift ;;
     --peers) peers=$2; shift ;;
-    -h|--help) sed -n '2,17p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
     *) echo "bench-scale.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
   shift
@@ -52,6 +57,7 @@ env_file=$work/env.txt
   echo "commit: $(git -C "$here" rev-parse --short HEAD 2>/dev/null || echo unknown)$(git -C "$here" diff --quiet 2>/dev/null || echo ' (with local changes)')"
   echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'), $(free -g | awk '/Mem:/ {print $2}') GB"
   echo "load at start: $(cut -d' ' -f1-3 /proc/loadavg)"
+  echo "flythrough samples: $fly_samples"
 } >"$env_file"
 note() { printf '== %s\n' "$*" >&2; }
 
@@ -126,7 +132,7 @@ JSON
     --scene "$out/scene.json" --camera "$out/path.json" --size 512x512 --threads 2 \
     --output "$out/frames/frame_%04d.png" --stats "$out/stats.json"
   step "$scan" flythrough.sh "$voxels" "$here/scripts/flythrough.sh" --ct "$ct" --frames 100 --size 512x512 \
-    --threads 2 --build "$build" --output "$out/flythrough"
+    --threads 2 --samples "$fly_samples" --build "$build" --output "$out/flythrough"
   /usr/bin/python3 -c 'import json, sys; s = json.load(open(sys.argv[1]))["summary"]; print(s["time_ms"]["median"])' \
     "$out/stats.json" >"$out/frame_ms.txt"
 done
@@ -193,7 +199,8 @@ md += ["%s: %s  " % (k, v) for k, v in env.items()]
 md += ["", "Each step is one process (/usr/bin/time): wall and CPU (user + sys) time, peak memory; time per voxel; its "
        "ratio to chest-cta's (the target: at most 1.3). verender renders 40 frames of 512x512 with 2 threads; "
        "flythrough.sh is the whole fly-through (its own airway, path, growing and octree, 100 frames of 512x512 with "
-       "4 samples a pixel and 2 threads, contact sheet, video).", "",
+       "%s samples a pixel and 2 threads, contact sheet, video). Wall times count the machine's other load; CPU "
+       "times much less so." % env.get("flythrough samples", "4"), "",
        "| scan | voxels | step | wall s | CPU s | peak MiB | wall ns/voxel | ratio | CPU ratio |", "|---|---|---|---|---|---|---|---|---|"]
 fmt = lambda v: "" if v is None else str(v)
 for r in rows:
