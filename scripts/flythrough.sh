@@ -11,8 +11,9 @@
 # --demo: the bundled chest-cta, 24 frames of 384x384 (what `make demo` runs). --samples: rays a pixel, for frames
 # meant to be watched (4 by default: the rotated grid; verender --help). Outputs in --output (default
 # out/flythrough): airway.nrrd and airway.json (the landmarks), path.json, scene-labels.nrrd, scene.veoct, both.json
-# (the scene), frames/frame_NNNN.png, rays/rays_NNNN.png, stats.json, contact-sheet.png, flythrough.mp4. Exit 1 when
-# the scan shows no airway.
+# (the scene), frames/frame_NNNN.png, rays/rays_NNNN.png, stats.json, contact-sheet.png, flythrough.mp4, and the wall
+# coverage: coverage.json (seen share, unseen patches), unseen.nrrd (their labels), coverage.png (the chart). Exit 1
+# when the scan shows no airway.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 build=$here/build
@@ -39,7 +40,7 @@ while [[ $# -gt 0 ]]; do
     --size) size=$2; shift ;;
     --threads) threads=$2; shift ;;
     --samples) samples=$2; shift ;;
-    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
     *) echo "flythrough.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
   shift
@@ -59,7 +60,8 @@ step "render $frames frames of $size"
 rm -rf "$out/frames" "$out/rays"
 "$bin/verender" --volume "$scan" --labels "$out/scene-labels.nrrd" --octree "$out/scene.veoct" --scene "$out/both.json" \
   --camera "$out/path.json" --size "$size" --threads "$threads" --samples "$samples" --output "$out/frames/frame_%04d.png" \
-  --rays "$out/rays/rays_%04d.png" --stats "$out/stats.json"
+  --rays "$out/rays/rays_%04d.png" --stats "$out/stats.json" \
+  --lumen "$out/airway.nrrd" --coverage "$out/coverage.json" --unseen "$out/unseen.nrrd" --coverage-chart "$out/coverage.png"
 
 step "contact sheet"
 mapfile -t all < <(ls "$out"/frames/frame_*.png)

@@ -16,6 +16,7 @@
 #include "render/scene.h"
 #include "io/scene_data.h"
 #include "tool_main.h"
+#include "verender/coverage.h"
 
 namespace {
 
@@ -62,6 +63,7 @@ void parse_size(const std::string& spec, int& w, int& h) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  if (argc > 1 && std::string(argv[1]) == "merge-coverage") return ve::verender::merge_coverage_main(argc - 1, argv + 1);
   CLI::App app{"Renders iso-surfaces of a CT scan along a camera path by cell-based first-hit ray casting.", "verender"};
   ve::add_version(app);
   std::string volume_path, labels_path, octree_path, scene_path, camera_path, size = "512x512", output;
@@ -73,6 +75,7 @@ int main(int argc, char** argv) {
          subcell_min_pixels = ve::RenderOptions{}.subcell_min_pixels_per_cell,
          est_min_pixels = ve::RenderOptions{}.est_min_pixels_per_cell;
   bool depth_any = false;
+  ve::verender::CoverageOptions coverage_options;
   app.add_option("--volume", volume_path, "The scan")->required();
   app.add_option("--labels", labels_path, "Label volume the octree was built with");
   app.add_option("--octree", octree_path, "Octree from vebuild-octree")->required();
@@ -128,6 +131,7 @@ int main(int argc, char** argv) {
   app.add_option("--hole-fill", hole_fill, "Recover pixels EST left blank: on | off")->check(CLI::IsMember({"on", "off"}));
   app.add_option("--packets", packets, "Local rays eight at a time (on) or one at a time, as in the paper (off)")
       ->check(CLI::IsMember({"on", "off"}))->capture_default_str();
+  ve::verender::add_coverage_options(app, coverage_options);
   app.footer(
       "The composite view (scene JSON, see lib/render/README.md): a surface's \"opacity\": {\"facing\": a, \"edge\": "
       "b, \"exponent\": k} is a + (b - a)(1 - |n.v|)^k, so a semi-transparent wall is clearer where it faces the eye "
@@ -174,6 +178,8 @@ int main(int argc, char** argv) {
     opt.hole_fill = hole_fill == "on";
     opt.packets = packets == "on";
     opt.samples = samples;
+    ve::verender::CoverageRun coverage(coverage_options, scan, scene, path, inputs);
+    coverage.prepare(opt);
     ve::Renderer renderer(scan, lp, octree, scene, opt, scene_path);
     ve::FrameImages img;
     img.width = w;
@@ -251,6 +257,7 @@ int main(int argc, char** argv) {
       for (int f : frames) {
         ve::check_interrupted();
         const ve::FrameStats st = renderer.render(path[static_cast<std::size_t>(f)], img);
+        const nlohmann::json frame_coverage = coverage.add_frame(f, img);
         const std::string out = ve::format_frame(output, f);
         for (const auto& p : {output, depth_pattern, ids_pattern, rays_pattern, behind_wall_pattern})
           if (!p.empty()) ve::refuse_overwriting_inputs(ve::format_frame(p, f), inputs);
@@ -280,6 +287,7 @@ int main(int argc, char** argv) {
                                    {"holes_filled", st.holes_filled},
                                    {"surfaces", surface_json(st)},
                                    {"behind_wall", behind_wall_json(st)}});
+        if (!frame_coverage.is_null()) stats["frames"].back()["coverage"] = frame_coverage;
         if (st.nearest_behind_wall_surface >= 0 &&
             (nearest_behind_wall.is_null() || st.nearest_behind_wall_mm < nearest_behind_wall["nearest_mm"].get<double>())) {
           nearest_behind_wall = behind_wall_json(st);
@@ -298,8 +306,10 @@ int main(int argc, char** argv) {
         write_stats(false);
         progress.update(++done);
       }
+      coverage.finish();
     } catch (const ve::Interrupted&) {
       write_stats(true);
+      coverage.finish();
       throw;
     }
   });

@@ -161,6 +161,7 @@ struct Renderer::Impl {
   // specular * x^shininess on a fine grid of x: the highlight without a pow() per pixel.
   static constexpr int kLut = 4096;
   std::vector<float> specular_lut;
+  int wall_surface = -1;  // the surface whose first crossing RenderOptions::record_wall_hits records, or -1
   // The scene's cues, in the form composite() uses them: depth cueing as f = clamp((t - cue_near) * cue_scale, 0,
   // 1); the behind-wall tint as w = clamp((tint_far - d) * tint_scale, 0, 1).
   bool depth_cue = false, tint = false;

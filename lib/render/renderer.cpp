@@ -44,6 +44,7 @@ void Renderer::Impl::clear_tile(const PixelRect& rect, FrameImages& out) {
     std::fill_n(&out.ids[i], w, FrameImages::kNoObject);
     std::fill_n(&out.rays[i], w, uint16_t{0});
     std::fill_n(&out.behind_wall[i], w, std::numeric_limits<float>::infinity());
+    if (wall_surface >= 0) std::fill_n(&out.wall_cell[i], w, int64_t{-1});
   }
 }
 
@@ -259,6 +260,15 @@ FrameStats Renderer::Impl::render_pass(const CameraFrame& camera, FrameImages& o
   out.ids.resize(np);
   out.rays.resize(np);
   out.behind_wall.resize(np);
+  wall_surface = -1;
+  if (options.record_wall_hits && &out != &sample_images)
+    for (std::size_t i = 0; i < surfaces.size() && wall_surface < 0; ++i)
+      if (!surfaces[i].tree) wall_surface = static_cast<int>(i);
+  if (wall_surface >= 0) {
+    out.wall_cell.resize(np);
+    out.wall_t.resize(np);
+    out.wall_facing.resize(np);
+  }
   pixels.resize(np);
 
   detail::FrameContext& f = frame;

@@ -51,6 +51,9 @@ struct RenderOptions {
   // Moves every ray of the frame within its pixel, in pixels (x right, y down, each within [-0.5, 0.5]), the
   // samples' offsets added to it: a frame of one ray through any point of the pixels, which the samples' frames are.
   std::array<double, 2> pixel_offset{0, 0};
+  // Each pixel's first crossing of the organ surface (the scene's first surface of object 0): its cell, distance
+  // and facing, in FrameImages::wall_cell, wall_t and wall_facing, for wall coverage (render/coverage.h).
+  bool record_wall_hits = false;
 };
 
 // Where the rays of one pixel go for RenderOptions::samples, in pixels from the pixel's centre (x right, y down):
@@ -69,6 +72,13 @@ struct FrameImages {
   // mm along the ray from the first crossing of a semi-transparent surface (the wall) to the first opaque hit behind
   // it; +inf where the ray crosses no wall or hits nothing opaque behind it.
   std::vector<float> behind_wall;
+  // With RenderOptions::record_wall_hits (else empty): the linear cell index (i + cells_x (j + cells_y k)) of the
+  // pixel's first crossing of the organ surface, -1 where it has none; mm along the ray to it; |n . v| there, times
+  // kFacingScale, rounded.
+  std::vector<int64_t> wall_cell;
+  std::vector<float> wall_t;
+  std::vector<uint16_t> wall_facing;
+  static constexpr int kFacingScale = 4095;
   static constexpr uint16_t kNoObject = 65535;
 };
 

@@ -91,6 +91,11 @@ inline bool Engine<T, L>::composite(int px, SurfaceRuntime& s, int sidx, float t
     for (int k = 0; k < 3; ++k) rgb[k] = rgb[k] * (1 - f) + R.background[k] * f;
   }
   ++scratch->surface_pixels[sidx];
+  if (sidx == R.wall_surface) {  // composite() sees each surface's first crossing of a pixel only
+    out.wall_cell[pi] = c[0] + int64_t(cells[0]) * (c[1] + int64_t(cells[1]) * c[2]);
+    out.wall_t[pi] = t;
+    out.wall_facing[pi] = static_cast<uint16_t>(at);
+  }
   if (s.tree && s.view.kind == FieldKind::Masked && sampler.labels && on_mask_boundary(s, c))
     ++scratch->mask_boundary_pixels[sidx];
   const float opacity = s.opacity_lut.empty() ? s.opacity : s.opacity_lut[at];
