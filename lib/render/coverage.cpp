@@ -115,11 +115,14 @@ Wall find_wall(const Volume& scan, double threshold, const Volume& lumen, int re
             lumen_near |= near[static_cast<std::size_t>(v + offsets[n])] != 0;
           }
           if (!lumen_near || !is_surface_cell(c, thr)) continue;
+          // A cell whose only crossing is a corner at the threshold has no area, and no ray's crossing lies in it.
+          const double area = cell_isosurface_area(c, thr, a);
+          if (!(area > 0)) continue;
           uint8_t air = 0;
           for (int n = 0; n < 8; ++n)
             if (c[n] <= thr) air = static_cast<uint8_t>(air | (1u << n));
           wall.cell.push_back(i + wall.cells[0] * (j + wall.cells[1] * k));
-          wall.area_mm2.push_back(static_cast<float>(cell_isosurface_area(c, thr, a)));
+          wall.area_mm2.push_back(static_cast<float>(area));
           wall.air_corners.push_back(air);
         }
   });
