@@ -129,6 +129,25 @@ Wall find_wall(const Volume& scan, double threshold, const Volume& lumen, int re
   return wall;
 }
 
+Wall wall_near(const Wall& wall, const std::vector<Vec3>& points, double radius_mm) {
+  Wall near = wall;
+  near.cell.clear();
+  near.area_mm2.clear();
+  near.air_corners.clear();
+  const double r2 = radius_mm * radius_mm;
+  for (std::size_t w = 0; w < wall.cell.size(); ++w) {
+    const Vec3 c = wall.centre(w);
+    const bool keep = std::any_of(points.begin(), points.end(), [&](const Vec3& p) {
+      return (p[0] - c[0]) * (p[0] - c[0]) + (p[1] - c[1]) * (p[1] - c[1]) + (p[2] - c[2]) * (p[2] - c[2]) <= r2;
+    });
+    if (!keep) continue;
+    near.cell.push_back(wall.cell[w]);
+    near.area_mm2.push_back(wall.area_mm2[w]);
+    near.air_corners.push_back(wall.air_corners[w]);
+  }
+  return near;
+}
+
 CoverageTracker::CoverageTracker(const Wall& wall, const CoverageLimits& limits)
     : wall_(wall),
       max_t_(static_cast<float>(limits.max_distance_mm)),

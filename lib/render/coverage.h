@@ -40,6 +40,10 @@ struct Wall {
 Wall find_wall(const Volume& scan, double threshold, const Volume& lumen, int reach = 1,
                const std::string& lumen_path = "lumen");
 
+// The wall's cells whose centre lies within `radius_mm` of one of `points` (e.g. the path's eyes: the wall along the
+// flight, not the whole tree of a segmented airway).
+Wall wall_near(const Wall& wall, const std::vector<Vec3>& points, double radius_mm);
+
 struct CoverageLimits {
   // A wall cell counts as seen only from a pixel whose first crossing of the organ surface is in it, at most this
   // far from the eye along the ray, and at most this far from face-on (the angle between the ray and the surface

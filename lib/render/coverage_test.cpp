@@ -291,5 +291,40 @@ TEST(Coverage, BentTubeMissesTheInnerSideOfTheBend) {
   EXPECT_GT(labelled, 0);
 }
 
+// A small record written, read back and written again gives the same text; damaged files are refused by name.
+TEST(CoverageRecord, RoundTripAndDamagedFiles) {
+  const Tube tube(40);
+  CoverageRecord r;
+  r.wall = find_wall(tube.scan, -500, tube.lumen);
+  r.eyes = {{20, 20, 5}, {20, 20, 6}, {20, 20, 7}};
+  r.frames = {0, 2};
+  r.first_seen.assign(r.wall.cell.size(), -1);
+  for (std::size_t w = 0; w < r.first_seen.size(); w += 3) r.first_seen[w] = w % 2 ? 0 : 2;
+  const std::string text = coverage_json(r);
+  const std::string dir = ::testing::TempDir();
+  auto write = [&](const std::string& name, const std::string& body) {
+    const std::string path = dir + "/" + name;
+    FILE* f = std::fopen(path.c_str(), "wb");
+    std::fwrite(body.data(), 1, body.size(), f);
+    std::fclose(f);
+    return path;
+  };
+  const CoverageRecord back = read_coverage(write("coverage.json", text));
+  EXPECT_EQ(coverage_json(back), text);
+  EXPECT_EQ(back.first_seen, r.first_seen);
+  auto damaged = [&](const std::string& from, const std::string& to) {
+    std::string t = text;
+    const auto at = t.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    t.replace(at, from.size(), to);
+    return write("damaged.json", t);
+  };
+  EXPECT_THROW(read_coverage(damaged("verender-coverage", "something-else")), InputError);
+  EXPECT_THROW(read_coverage(damaged("\"first_seen\":[", "\"first_seen\":[1,")), InputError);  // lengths differ
+  EXPECT_THROW(read_coverage(damaged("\"cells\":[", "\"cells\":[999999999999,")), InputError);
+  EXPECT_THROW(read_coverage(damaged("\"index\":2", "\"index\":7")), InputError);  // not a path frame
+  EXPECT_THROW(read_coverage(write("truncated.json", text.substr(0, text.size() / 2))), InputError);
+}
+
 }  // namespace
 }  // namespace ve

@@ -1,6 +1,7 @@
 // verender's wall coverage (tools/verender/coverage.h; the algorithm is render/coverage.h).
 #include "verender/coverage.h"
 
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -70,6 +71,10 @@ void add_coverage_options(CLI::App& app, CoverageOptions& o) {
   app.add_option("--lumen-reach", o.lumen_reach,
                  "Wall cells are surface cells with a lumen voxel within this many voxels of a corner")
       ->check(CLI::Range(0, 8))->capture_default_str();
+  app.add_option("--coverage-within-mm", o.within_mm,
+                 "Only the wall within this distance of some eye of the camera path (0: all of the wall next to the "
+                 "lumen)")
+      ->check(ve::finite_number())->check(CLI::Range(0.0, 1e6))->capture_default_str();
   app.add_option("--coverage-overlay", o.overlay,
                  "A finished run's coverage JSON: the frames show its unseen wall magenta and its seen wall green");
 }
@@ -98,6 +103,7 @@ CoverageRun::CoverageRun(const CoverageOptions& o, const Volume& scan, const Sce
     record_.limits = {o.max_distance_mm, o.max_angle_deg};
     record_.min_patch_mm2 = o.min_patch_mm2;
     for (const CameraFrame& c : path) record_.eyes.push_back(c.eye);
+    if (o.within_mm > 0) wall_ = wall_near(wall_, record_.eyes, o.within_mm);
     tracker_ = std::make_unique<CoverageTracker>(wall_, record_.limits);
   }
   if (!o.overlay.empty()) {
@@ -112,10 +118,13 @@ void CoverageRun::prepare(RenderOptions& options) const { options.record_wall_hi
 nlohmann::json CoverageRun::add_frame(int frame, FrameImages& img) {
   nlohmann::json entry = nullptr;
   if (tracker_) {
+    const auto t0 = std::chrono::steady_clock::now();
     seen_ += tracker_->add_frame(frame, img);
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     record_.frames.push_back(frame);
     const double total = wall_.total_area_mm2();
-    entry = {{"coverage_percent", total > 0 ? 100.0 * seen_ / total : 0.0}, {"seen_area_mm2", seen_}};
+    // tracking_ms: the tracker's time for the frame, beside the render's time_ms (its cost, render/README.md).
+    entry = {{"coverage_percent", total > 0 ? 100.0 * seen_ / total : 0.0}, {"seen_area_mm2", seen_}, {"tracking_ms", ms}};
   }
   if (overlay_) {
     const Wall& w = overlay_->wall;

@@ -18,6 +18,7 @@ struct CoverageOptions {
   std::string lumen, coverage, unseen, chart, overlay;
   double max_distance_mm = CoverageLimits{}.max_distance_mm, max_angle_deg = CoverageLimits{}.max_angle_deg;
   double min_patch_mm2 = 25;
+  double within_mm = 0;  // 0: the whole wall
   int lumen_reach = 1;
 };
 
