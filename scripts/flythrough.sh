@@ -12,8 +12,8 @@
 # meant to be watched (4 by default: the rotated grid; verender --help). Outputs in --output (default
 # out/flythrough): airway.nrrd and airway.json (the landmarks), path.json, scene-labels.nrrd, scene.veoct, both.json
 # (the scene), frames/frame_NNNN.png, rays/rays_NNNN.png, stats.json, contact-sheet.png, flythrough.mp4, and the wall
-# coverage: coverage.json (seen share, unseen patches), unseen.nrrd (their labels), coverage.png (the chart). Exit 1
-# when the scan shows no airway.
+# coverage within 20 mm of the path: coverage.json (seen share, unseen patches), unseen.nrrd (their labels),
+# coverage.png (the chart). Exit 1 when the scan shows no airway.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 build=$here/build
@@ -61,7 +61,7 @@ rm -rf "$out/frames" "$out/rays"
 "$bin/verender" --volume "$scan" --labels "$out/scene-labels.nrrd" --octree "$out/scene.veoct" --scene "$out/both.json" \
   --camera "$out/path.json" --size "$size" --threads "$threads" --samples "$samples" --output "$out/frames/frame_%04d.png" \
   --rays "$out/rays/rays_%04d.png" --stats "$out/stats.json" \
-  --lumen "$out/airway.nrrd" --coverage "$out/coverage.json" --unseen "$out/unseen.nrrd" --coverage-chart "$out/coverage.png"
+  --lumen "$out/airway.nrrd" --coverage-within-mm 20 --coverage "$out/coverage.json" --unseen "$out/unseen.nrrd" --coverage-chart "$out/coverage.png"
 
 step "contact sheet"
 mapfile -t all < <(ls "$out"/frames/frame_*.png)
