@@ -144,7 +144,8 @@ int main(int argc, char** argv) {
   return ve::run_tool(app, argc, argv, [&] {
     int w = 0, h = 0;
     parse_size(size, w, h);
-    const std::vector<std::string> inputs{volume_path, labels_path, octree_path, scene_path, camera_path};
+    const std::vector<std::string> inputs{volume_path, labels_path, octree_path, scene_path, camera_path,
+                                          coverage_options.lumen, coverage_options.overlay};
     for (const auto& p : {output, depth_pattern, ids_pattern, rays_pattern, behind_wall_pattern})
       if (!p.empty()) ve::format_frame(p, 0);  // validates the pattern
     if (!stats_path.empty()) ve::refuse_overwriting_inputs(stats_path, inputs);

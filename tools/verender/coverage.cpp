@@ -24,7 +24,14 @@ const Surface* organ_surface(const Scene& scene) {
   return nullptr;
 }
 
+// The chart's paths go into gnuplot's script and a shell command, both in single quotes.
+void check_chart_path(const std::string& chart_path) {
+  if (chart_path.find('\'') != std::string::npos)
+    throw UsageError("--coverage-chart " + chart_path + ": a path with a single quote in it is not supported");
+}
+
 void write_chart(const CoverageRecord& r, const std::string& chart_path) {
+  check_chart_path(chart_path);
   AtomicFile out(chart_path);
   const std::string data = out.temp_path() + ".dat", script = out.temp_path() + ".gp";
   {
@@ -94,6 +101,7 @@ CoverageRun::CoverageRun(const CoverageOptions& o, const Volume& scan, const Sce
   if (!o.coverage.empty() && o.lumen.empty()) throw UsageError("--coverage needs --lumen (the lumen label volume)");
   for (const auto& p : {o.coverage, o.unseen, o.chart})
     if (!p.empty()) refuse_overwriting_inputs(p, inputs);
+  check_chart_path(o.chart);
   const Surface* organ = organ_surface(scene);
   if ((!o.coverage.empty() || !o.overlay.empty()) && !organ)
     throw UsageError("--coverage and --coverage-overlay need a scene surface of object 0 (the organ wall)");
@@ -166,6 +174,7 @@ int merge_coverage_main(int argc, char** argv) {
   return run_tool(app, argc, argv, [&] {
     for (const auto& p : {output, unseen, chart})
       if (!p.empty()) refuse_overwriting_inputs(p, inputs);
+    check_chart_path(chart);
     std::vector<CoverageRecord> shards;
     for (const auto& p : inputs) shards.push_back(read_coverage(p));
     write_coverage_outputs(merge_coverage(shards, inputs), output, unseen, chart);
