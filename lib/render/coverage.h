@@ -6,6 +6,7 @@
 #pragma once
 #include <array>
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -101,8 +102,9 @@ struct CoverageRecord {
 // patches of at least min_patch_mm2, and everything merge needs. A function of the record alone, so a merged
 // record writes the single run's text.
 std::string coverage_json(const CoverageRecord& record);
-// Throws InputError(path) on anything malformed.
+// Throws InputError(path) on anything malformed (and on a grid whose label volume would not fit in memory).
 CoverageRecord read_coverage(const std::string& path);
+CoverageRecord parse_coverage(const nlohmann::json& j, const std::string& path);
 // The union of shards of one sequence: the same wall, limits and path; each cell's earliest frame. Throws
 // InputError naming the file that does not match the first, or that repeats a frame.
 CoverageRecord merge_coverage(const std::vector<CoverageRecord>& shards, const std::vector<std::string>& paths);

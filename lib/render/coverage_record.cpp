@@ -6,6 +6,7 @@
 
 #include "core/error.h"
 #include "io/json_util.h"
+#include "io/volume_io.h"
 #include "render/coverage.h"
 
 namespace ve {
@@ -69,8 +70,9 @@ std::string coverage_json(const CoverageRecord& r) {
   return j.dump() + "\n";
 }
 
-CoverageRecord read_coverage(const std::string& path) {
-  const nlohmann::json j = read_json_file(path);
+CoverageRecord read_coverage(const std::string& path) { return parse_coverage(read_json_file(path), path); }
+
+CoverageRecord parse_coverage(const nlohmann::json& j, const std::string& path) {
   auto bad = [&](const std::string& what) { return InputError(path, what); };
   if (!j.is_object() || !j.contains("format") || j["format"] != kFormat)
     throw bad("not a verender coverage file (no \"format\": \"" + std::string(kFormat) + "\")");
@@ -100,6 +102,9 @@ CoverageRecord read_coverage(const std::string& path) {
   }
   for (double s : r.wall.grid.spacing)
     if (!(s > 0)) throw bad("grid.spacing must be positive");
+  // The unseen label volume (uint16) is allocated on this grid.
+  if (static_cast<uint64_t>(r.wall.grid.voxel_count()) * 2 > ReadOptions::default_memory_limit())
+    throw bad("grid " + r.wall.grid.describe() + " is larger than this machine's memory limit for volumes");
   const auto& eyes = json_require(j, "path_eyes", path);
   if (!eyes.is_array()) throw bad("path_eyes must be an array");
   for (const auto& e : eyes) {
