@@ -63,7 +63,7 @@ void add_coverage_options(CLI::App& app, CoverageOptions& o) {
   app.add_option("--lumen", o.lumen, "Lumen label volume on the scan's grid (nonzero: lumen), e.g. vesegment airway's");
   app.add_option("--coverage", o.coverage,
                  "Wall coverage JSON: the organ surface's cells next to the lumen, which were seen, the unseen "
-                 "patches (needs --lumen)");
+                 "patches (needs --lumen). Shards' files merge with `verender merge-coverage`");
   app.add_option("--unseen", o.unseen, "Label volume of the unseen wall's patches, 1 the largest (needs --coverage)");
   app.add_option("--coverage-chart", o.chart, "PNG chart of coverage against frame number (needs --coverage)");
   app.add_option("--coverage-max-distance-mm", o.max_distance_mm,
@@ -165,6 +165,7 @@ int merge_coverage_main(int argc, char** argv) {
   CLI::App app{"Merges the coverage JSONs of the shards of one sequence (verender --shard I/N --coverage F) into the "
                "sequence's: the same as a single run's.",
                "verender merge-coverage"};
+  add_version(app);
   std::string output, unseen, chart;
   std::vector<std::string> inputs;
   app.add_option("--output", output, "Merged coverage JSON")->required();
