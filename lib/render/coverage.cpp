@@ -161,15 +161,23 @@ double CoverageTracker::add_frame(int frame, const FrameImages& images) {
   if (images.wall_cell.size() != images.wall_t.size() || images.wall_cell.size() != images.wall_facing.size())
     throw std::invalid_argument("coverage: the frame has no wall hits (RenderOptions::record_wall_hits)");
   double added = 0;
-  // Neighbouring pixels mostly hit the same cell: one search a run of them.
+  // Neighbouring pixels mostly hit the same cell: one search a run of them, and once the run's cell is marked (or is
+  // no wall cell) the rest of the run is passed over without reading its distances and facings.
   int64_t last_cell = -1, last_w = -1;
+  bool last_done = false;
   for (std::size_t i = 0; i < images.wall_cell.size(); ++i) {
     const int64_t c = images.wall_cell[i];
-    if (c < 0 || !(images.wall_t[i] <= max_t_) || images.wall_facing[i] < min_facing_) continue;
+    if (c < 0 || (c == last_cell && last_done)) continue;
+    if (!(images.wall_t[i] <= max_t_) || images.wall_facing[i] < min_facing_) continue;
     if (c != last_cell) {
       last_cell = c;
-      last_w = wall_.find(c);
+      // Cells near in the image are near in the volume: a direct-mapped cache by the low bits of the index saves
+      // most binary searches where cells are a pixel or two across.
+      auto& slot = find_cache_[static_cast<std::size_t>(c) & (kFindCache - 1)];
+      if (slot.first != c) slot = {c, wall_.find(c)};
+      last_w = slot.second;
     }
+    last_done = true;
     if (last_w < 0) continue;
     int32_t& seen = first_seen_[static_cast<std::size_t>(last_w)];
     if (seen < 0 || frame < seen) {

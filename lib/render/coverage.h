@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/volume.h"
@@ -67,6 +68,8 @@ class CoverageTracker {
   float max_t_;
   uint16_t min_facing_;
   std::vector<int32_t> first_seen_;
+  static constexpr std::size_t kFindCache = 4096;
+  std::vector<std::pair<int64_t, int64_t>> find_cache_ = std::vector<std::pair<int64_t, int64_t>>(kFindCache, {-1, -1});
 };
 
 struct UnseenPatch {
