@@ -11,7 +11,7 @@
 #include "tool_main.h"
 #include "verender/commands.h"
 
-namespace verender {
+namespace ve::verender {
 
 int run_merge_stats(int argc, char** argv) {
   CLI::App app{"Merges the --stats files of shards of one verender run (--shard I/N or --frames A-B) into one: frames "
@@ -44,4 +44,4 @@ int run_merge_stats(int argc, char** argv) {
   });
 }
 
-}  // namespace verender
+}  // namespace ve::verender
