@@ -36,21 +36,18 @@ static double distance_to_segment(const Vec3& x, const TubeSegment& s) {
   return norm(sub(x, c));
 }
 
-AnalyticPhantom airway_phantom(const std::vector<TubeSegment>& line, double lumen, double wall, double ramp) {
-  auto centre_distance = [line](const Vec3& x) {
-    double d = 1e300;
-    for (const auto& s : line) d = std::min(d, distance_to_segment(x, s));
-    return d;
-  };
+// An airway-like tube whose lumen radius may vary: `radial(x)` gives the distance from x to the centre line and the
+// lumen's radius there.
+template <class Radial>
+static AnalyticPhantom tube_phantom(Radial radial, double wall, double ramp) {
   AnalyticPhantom p;
   p.iso = -500.0;
   // The inner ramp runs linearly from -1000 (air) to 0 (wall tissue) across [lumen - ramp/2, lumen + ramp/2], so
   // -500 lies exactly at the lumen radius; the outer ramp from 0 down to the lung's -850 ends the wall.
-  const double outer = lumen + wall;
   const double h = ramp / 2;
-  const double outer_iso = outer - h + ramp * 500.0 / 850.0;
   p.value = [=](const Vec3& x) {
-    const double r = centre_distance(x);
+    const auto [r, lumen] = radial(x);
+    const double outer = lumen + wall;
     if (r <= lumen - h) return -1000.0;
     if (r < lumen + h) return -1000.0 + 1000.0 * (r - (lumen - h)) / ramp;
     if (r <= outer - h) return 0.0;
@@ -59,10 +56,43 @@ AnalyticPhantom airway_phantom(const std::vector<TubeSegment>& line, double lume
   };
   // Positive inside tissue (value > -500): between the inner wall and the outer -500 crossing.
   p.distance = [=](const Vec3& x) {
-    const double r = centre_distance(x);
+    const auto [r, lumen] = radial(x);
+    const double outer_iso = lumen + wall - h + ramp * 500.0 / 850.0;
     return std::min(r - lumen, outer_iso - r);
   };
   return p;
+}
+
+AnalyticPhantom airway_phantom(const std::vector<TubeSegment>& line, double lumen, double wall, double ramp) {
+  return tube_phantom(
+      [line, lumen](const Vec3& x) {
+        double d = 1e300;
+        for (const auto& s : line) d = std::min(d, distance_to_segment(x, s));
+        return std::pair{d, lumen};
+      },
+      wall, ramp);
+}
+
+double StenosisTube::radius_at(double along) const {
+  const Vec3 axis = sub(to, from);
+  const double centre = centre_fraction * norm(axis), t = (along - centre) / (length_mm / 2);
+  if (std::abs(t) >= 1) return radius_mm;
+  return radius_mm - (radius_mm - narrowest_mm) * 0.5 * (1 + std::cos(3.14159265358979323846 * t));
+}
+
+AnalyticPhantom stenosis_phantom(const StenosisTube& tube, double wall, double ramp) {
+  const Vec3 axis = sub(tube.to, tube.from);
+  const double length = norm(axis);
+  const Vec3 unit{axis[0] / length, axis[1] / length, axis[2] / length};
+  return tube_phantom(
+      [tube, unit, length](const Vec3& x) {
+        const Vec3 q = sub(x, tube.from);
+        const double along = q[0] * unit[0] + q[1] * unit[1] + q[2] * unit[2];
+        const double a = std::clamp(along, 0.0, length);
+        const Vec3 foot{tube.from[0] + a * unit[0], tube.from[1] + a * unit[1], tube.from[2] + a * unit[2]};
+        return std::pair{norm(sub(x, foot)), tube.radius_at(a)};
+      },
+      wall, ramp);
 }
 
 std::vector<TubeSegment> bifurcation_centre_line(const Vec3& lo, const Vec3& hi) {

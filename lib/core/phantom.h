@@ -33,6 +33,18 @@ struct TubeSegment {
 };
 AnalyticPhantom airway_phantom(const std::vector<TubeSegment>& centre_line, double lumen_radius_mm,
                                double wall_mm, double ramp_mm = 1.0);
+// A straight tube from `from` to `to` whose lumen narrows smoothly, a stenosis: the lumen radius is radius_mm except
+// within length_mm of the point at centre_fraction of the way, where it dips as a raised cosine to narrowest_mm.
+struct StenosisTube {
+  Vec3 from, to;
+  double radius_mm = 6, narrowest_mm = 3, centre_fraction = 0.5, length_mm = 20;
+  double radius_at(double along_mm) const;  // the lumen radius at a distance along the axis from `from`
+};
+// Air (-1000) in the lumen, a wall of soft tissue (0 HU) wall_mm thick, lung (-850) beyond, with the same ramps as
+// airway_phantom: iso -500 is the lumen's wall. `distance` is the radial one (exact where the radius is constant,
+// within a few per cent of it in the narrowing's slopes).
+AnalyticPhantom stenosis_phantom(const StenosisTube& tube, double wall_mm, double ramp_mm = 1.0);
+
 // A trachea splitting into two bronchi, fitted into the world box [lo, hi].
 std::vector<TubeSegment> bifurcation_centre_line(const Vec3& lo, const Vec3& hi);
 
