@@ -134,7 +134,7 @@ TEST(LumenMeasure, DistanceTransformMatchesBruteForce) {
 // The acceptance test of issue 32: along a tube with a stenosis, the diameter matches the phantom's within half a
 // voxel, and the cross-section's area matches pi R^2.
 TEST(LumenMeasure, DiameterAlongANarrowingTubeMatchesThePhantom) {
-  for (const ve::Vec3 spacing : {ve::Vec3{1, 1, 1}, ve::Vec3{0.8, 0.9, 1.2}}) {
+  for (const ve::Vec3& spacing : {ve::Vec3{1, 1, 1}, ve::Vec3{0.8, 0.9, 1.2}}) {
     const StenosisMask tube(spacing);
     const ve::LumenMeasure m(tube.mask);
     // Half a voxel: of the voxel's edge, for anisotropic voxels the cube root of its volume.
