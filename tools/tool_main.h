@@ -1,6 +1,7 @@
 // The shared front-end skeleton of every tool: CLI11 parsing and the documented exit codes.
 #pragma once
 #include <CLI/CLI.hpp>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -23,6 +24,21 @@ inline CLI::Validator finite_number() {
         return {};
       },
       "FINITE");
+}
+
+// "X,Y,Z": three finite numbers, or a UsageError naming the option.
+inline std::array<double, 3> parse_triple(const std::string& option, const std::string& text) {
+  std::array<double, 3> v{};
+  const char* p = text.c_str();
+  for (int a = 0; a < 3; ++a) {
+    char* end = nullptr;
+    v[a] = std::strtod(p, &end);
+    const bool separator_ok = a < 2 ? *end == ',' : *end == '\0';
+    if (end == p || !separator_ok || !std::isfinite(v[a]))
+      throw UsageError(option + " " + text + ": expected three finite numbers X,Y,Z");
+    p = end + 1;
+  }
+  return v;
 }
 
 // Parses the command line, runs `body`, and maps what it throws to one line on stderr and an exit code:

@@ -17,20 +17,6 @@
 
 namespace {
 
-ve::Vec3 parse_triple(const std::string& option, const std::string& text) {
-  ve::Vec3 v{};
-  const char* p = text.c_str();
-  for (int a = 0; a < 3; ++a) {
-    char* end = nullptr;
-    v[a] = std::strtod(p, &end);
-    const bool separator_ok = a < 2 ? *end == ',' : *end == '\0';
-    if (end == p || !separator_ok || !std::isfinite(v[a]))
-      throw ve::UsageError(option + " " + text + ": expected three finite numbers X,Y,Z");
-    p = end + 1;
-  }
-  return v;
-}
-
 // The centre line of an airway mask from the trachea's top to a landmark (carina, left or right main bronchus) or
 // to the lumen voxel nearest a point, as keyframes.
 std::vector<ve::Vec3> airway_points(const std::string& file, const std::string& to, const std::string& coordinates,
@@ -54,7 +40,7 @@ std::vector<ve::Vec3> airway_points(const std::string& file, const std::string& 
                                  "there is no " + to + " to fly to");
     target = g.world_to_index(*p);
   } else {
-    const ve::Vec3 q = parse_triple("--to", to);
+    const ve::Vec3 q = ve::parse_triple("--to", to);
     const ve::Vec3 qi = coordinates == "index" ? q : g.world_to_index(q);
     // The lumen voxel nearest to the point, in millimetres (a lesion lies outside the lumen).
     double best = 1e300;
@@ -161,7 +147,7 @@ int main(int argc, char** argv) {
     opt.frames = frames;
     opt.look_ahead_mm = look_ahead;
     opt.fov_deg = fov;
-    if (!up_text.empty()) opt.up = parse_triple("--up", up_text);
+    if (!up_text.empty()) opt.up = ve::parse_triple("--up", up_text);
     ve::refuse_overwriting_inputs(output, {keyframes, lumen, lumen_ct, airway, volume_path});
 
     std::vector<ve::Vec3> points;
@@ -172,7 +158,7 @@ int main(int argc, char** argv) {
     } else if (!airway.empty()) {
       points = airway_points(airway, to_text, coordinates, smooth);
     } else {
-      const ve::Vec3 a = parse_triple("--from", from_text), b = parse_triple("--to", to_text);
+      const ve::Vec3 a = ve::parse_triple("--from", from_text), b = ve::parse_triple("--to", to_text);
       const std::string& file = lumen.empty() ? lumen_ct : lumen;
       const ve::Volume vol = ve::read_volume(file);
       const ve::Grid& g = vol.grid();

@@ -16,6 +16,7 @@
 #include "render/scene.h"
 #include "io/scene_data.h"
 #include "tool_main.h"
+#include "verender/path_extras.h"
 
 namespace {
 
@@ -73,6 +74,7 @@ int main(int argc, char** argv) {
          subcell_min_pixels = ve::RenderOptions{}.subcell_min_pixels_per_cell,
          est_min_pixels = ve::RenderOptions{}.est_min_pixels_per_cell;
   bool depth_any = false;
+  verender::ExtraOptions extra;
   app.add_option("--volume", volume_path, "The scan")->required();
   app.add_option("--labels", labels_path, "Label volume the octree was built with");
   app.add_option("--octree", octree_path, "Octree from vebuild-octree")->required();
@@ -128,6 +130,7 @@ int main(int argc, char** argv) {
   app.add_option("--hole-fill", hole_fill, "Recover pixels EST left blank: on | off")->check(CLI::IsMember({"on", "off"}));
   app.add_option("--packets", packets, "Local rays eight at a time (on) or one at a time, as in the paper (off)")
       ->check(CLI::IsMember({"on", "off"}))->capture_default_str();
+  verender::add_extra_options(app, extra);
   app.footer(
       "The composite view (scene JSON, see lib/render/README.md): a surface's \"opacity\": {\"facing\": a, \"edge\": "
       "b, \"exponent\": k} is a + (b - a)(1 - |n.v|)^k, so a semi-transparent wall is clearer where it faces the eye "
@@ -175,6 +178,7 @@ int main(int argc, char** argv) {
     opt.packets = packets == "on";
     opt.samples = samples;
     ve::Renderer renderer(scan, lp, octree, scene, opt, scene_path);
+    verender::PathExtras extras(extra, scan, lp, octree, scene, path, inputs, frames.size(), png_compression);
     ve::FrameImages img;
     img.width = w;
     img.height = h;
@@ -192,6 +196,7 @@ int main(int argc, char** argv) {
     stats["packets"] = opt.packets;
     stats["samples"] = samples;
     stats["sample_pattern"] = ve::sample_pattern(samples);
+    extras.describe(stats);
     stats["frames"] = nlohmann::json::array();
     std::vector<double> times, cpu, rays, packet_counts, cells, hits;
     // The nearest opaque object behind the wall over the frames so far, e.g. to flag "the aorta is 3.2 mm behind the
@@ -242,6 +247,7 @@ int main(int argc, char** argv) {
              {"mask_boundary_fraction",
               total_pixels[i] > 0 ? static_cast<double>(total_boundary[i]) / static_cast<double>(total_pixels[i]) : 0.0}});
       stats["summary"]["surfaces"] = per_surface;
+      extras.summarize(stats["summary"]);
       stats["interrupted"] = interrupted;
       ve::write_file_atomically(stats_path, stats.dump(1) + "\n");
     };
@@ -267,7 +273,7 @@ int main(int argc, char** argv) {
           }
           ve::write_image_u8(ve::format_frame(rays_pattern, f), w, h, 3, heat.data(), png_compression);
         }
-        stats["frames"].push_back({{"index", f},
+        nlohmann::json frame_stats = {{"index", f},
                                    {"time_ms", st.time_ms},
                                    {"cpu_ms", st.cpu_ms},
                                    {"samples", st.samples},
@@ -279,7 +285,9 @@ int main(int argc, char** argv) {
                                    {"holes_detected", st.holes_detected},
                                    {"holes_filled", st.holes_filled},
                                    {"surfaces", surface_json(st)},
-                                   {"behind_wall", behind_wall_json(st)}});
+                                   {"behind_wall", behind_wall_json(st)}};
+        extras.frame(f, img, frame_stats);
+        stats["frames"].push_back(std::move(frame_stats));
         if (st.nearest_behind_wall_surface >= 0 &&
             (nearest_behind_wall.is_null() || st.nearest_behind_wall_mm < nearest_behind_wall["nearest_mm"].get<double>())) {
           nearest_behind_wall = behind_wall_json(st);
