@@ -5,56 +5,11 @@
 #include <cmath>
 #include <random>
 
-#include "core/phantom.h"
+#include "path/lumen_measure_testing.h"
 
 namespace {
 
 double norm(const ve::Vec3& a) { return std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]); }
-
-// The stenosis phantom's lumen as a mask: voxel centres nearer the axis than the radius there.
-struct StenosisMask {
-  ve::StenosisTube tube;
-  ve::Grid grid;
-  ve::Volume mask;
-  ve::Vec3 axis;
-  double length = 0;
-
-  explicit StenosisMask(const ve::Vec3& spacing) {
-    tube.from = {14, 13, 3};
-    tube.to = {19, 16, 67};
-    tube.radius_mm = 6;
-    tube.narrowest_mm = 2.5;
-    tube.length_mm = 24;
-    tube.centre_fraction = 0.45;
-    const ve::Vec3 d{tube.to[0] - tube.from[0], tube.to[1] - tube.from[1], tube.to[2] - tube.from[2]};
-    length = norm(d);
-    axis = {d[0] / length, d[1] / length, d[2] / length};
-    grid.spacing = spacing;
-    for (int a = 0; a < 3; ++a) grid.size[a] = static_cast<int64_t>(std::ceil((a == 2 ? 70 : 34) / spacing[a]));
-    mask = ve::Volume(grid, ve::ScalarType::UInt8);
-    for (int64_t k = 0; k < grid.size[2]; ++k)
-      for (int64_t j = 0; j < grid.size[1]; ++j)
-        for (int64_t i = 0; i < grid.size[0]; ++i) {
-          const ve::Vec3 p = grid.index_to_world({double(i), double(j), double(k)});
-          const ve::Vec3 q{p[0] - tube.from[0], p[1] - tube.from[1], p[2] - tube.from[2]};
-          const double along = q[0] * axis[0] + q[1] * axis[1] + q[2] * axis[2];
-          if (along < 0 || along > length) continue;
-          const ve::Vec3 r{q[0] - along * axis[0], q[1] - along * axis[1], q[2] - along * axis[2]};
-          if (norm(r) < tube.radius_at(along)) mask.set_value(grid.linear_index(i, j, k), 1);
-        }
-  }
-  ve::Vec3 on_axis(double along) const {
-    return {tube.from[0] + along * axis[0], tube.from[1] + along * axis[1], tube.from[2] + along * axis[2]};
-  }
-  // The largest sphere centred on the axis at `along` inside the tube: its nearest wall point may lie up or down
-  // the axis where the tube narrows (found by a fine scan of the profile).
-  double inscribed_diameter(double along) const {
-    double best = 1e300;
-    for (double t = 0; t <= length; t += 0.001)
-      best = std::min(best, std::hypot(t - along, tube.radius_at(t)));
-    return 2 * best;
-  }
-};
 
 TEST(DistanceAlongPath, SumsTheStepsBetweenEyes) {
   std::vector<ve::CameraFrame> path(4);
@@ -135,7 +90,7 @@ TEST(LumenMeasure, DistanceTransformMatchesBruteForce) {
 // voxel, and the cross-section's area matches pi R^2.
 TEST(LumenMeasure, DiameterAlongANarrowingTubeMatchesThePhantom) {
   for (const ve::Vec3& spacing : {ve::Vec3{1, 1, 1}, ve::Vec3{0.8, 0.9, 1.2}}) {
-    const StenosisMask tube(spacing);
+    const ve::StenosisMask tube(spacing);
     const ve::LumenMeasure m(tube.mask);
     // Half a voxel: of the voxel's edge, for anisotropic voxels the cube root of its volume.
     const double half_voxel = 0.5 * std::cbrt(spacing[0] * spacing[1] * spacing[2]);
@@ -164,7 +119,7 @@ TEST(LumenMeasure, DiameterAlongANarrowingTubeMatchesThePhantom) {
 // The sphere is centred in the cross-section, not at the eye: an eye off the axis measures the same diameter; an
 // eye in the wall measures nothing.
 TEST(LumenMeasure, CentresTheSphereInTheCrossSection) {
-  const StenosisMask tube({1, 1, 1});
+  const ve::StenosisMask tube({1, 1, 1});
   const ve::LumenMeasure m(tube.mask);
   const ve::Vec3 side{tube.axis[2], 0, -tube.axis[0]};  // normal to the axis (its y component is small)
   const double sl = norm(side);
