@@ -4,15 +4,17 @@
 #
 #   scripts/flythrough.sh --ct SCAN [--segmentation SEG [--structures a,b,...] [--ml]] [--to carina|left|right|
 #                         end|X,Y,Z] [--return] [--frames N] [--size WxH] [--output DIR] [--build DIR] [--threads T]
-#                         [--samples 1|4|9|16] [--demo]
+#                         [--samples 1|4|9|16] [--mpr] [--demo]
 #
 # SCAN: a volume file (NIfTI, NRRD, MetaImage) or a DICOM series folder. SEG: the background objects from a
 # segmentation made elsewhere, with its names and colours (vesegment import), instead of competitive growing.
 # --demo: the bundled chest-cta, 24 frames of 384x384 (what `make demo` runs). --samples: rays a pixel, for frames
 # meant to be watched (4 by default: the rotated grid; verender --help). Outputs in --output (default
 # out/flythrough): airway.nrrd and airway.json (the landmarks), path.json, scene-labels.nrrd, scene.veoct, both.json
-# (the scene), frames/frame_NNNN.png, rays/rays_NNNN.png, stats.json, contact-sheet.png, flythrough.mp4. Exit 1 when
-# the scan shows no airway.
+# (the scene), frames/frame_NNNN.png, rays/rays_NNNN.png, stats.json (with the airway's diameter and area at each
+# eye), path-profile.png (the diameter along the path), contact-sheet.png, flythrough.mp4; with --mpr also
+# mpr/mpr_NNNN.png and flythrough-mpr.mp4: the view beside the axial, coronal and sagittal slices through the eye.
+# Exit 1 when the scan shows no airway.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 build=$here/build
@@ -25,6 +27,7 @@ ct=
 to=carina
 back=()
 scene_args=()
+mpr=()
 while [[ $# -gt 0 ]]; do
   case $1 in
     --demo) frames=24; size=384x384; ct=${ct:-$here/testdata/chest-cta/ct.nii.gz} ;;
@@ -39,7 +42,8 @@ while [[ $# -gt 0 ]]; do
     --size) size=$2; shift ;;
     --threads) threads=$2; shift ;;
     --samples) samples=$2; shift ;;
-    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
+    --mpr) mpr=(--mpr "$out/mpr/mpr_%04d.png" --mpr-layout grid) ;;
+    -h|--help) sed -n '2,17p' "$0"; exit 0 ;;
     *) echo "flythrough.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
   shift
@@ -56,10 +60,12 @@ step "airway, camera path, background objects, octree (scripts/prepare-scene.sh)
 scan=$(ls -d "$out"/ct* | head -1)
 
 step "render $frames frames of $size"
-rm -rf "$out/frames" "$out/rays"
+rm -rf "$out/frames" "$out/rays" "$out/mpr"
+[[ ${#mpr[@]} -eq 0 ]] || mpr[1]=$out/mpr/mpr_%04d.png  # --output may have come after --mpr
 "$bin/verender" --volume "$scan" --labels "$out/scene-labels.nrrd" --octree "$out/scene.veoct" --scene "$out/both.json" \
   --camera "$out/path.json" --size "$size" --threads "$threads" --samples "$samples" --output "$out/frames/frame_%04d.png" \
-  --rays "$out/rays/rays_%04d.png" --stats "$out/stats.json"
+  --rays "$out/rays/rays_%04d.png" --stats "$out/stats.json" --lumen "$out/airway.nrrd" "${mpr[@]}"
+"$here/scripts/path-profile.sh" "$out/stats.json" "$out/path-profile.png" --title "Airway diameter along the path" >&2
 
 step "contact sheet"
 mapfile -t all < <(ls "$out"/frames/frame_*.png)
@@ -74,6 +80,11 @@ if command -v ffmpeg >/dev/null 2>&1; then
   step "video"
   ffmpeg -loglevel error -y -framerate 12 -i "$out/frames/frame_%04d.png" -pix_fmt yuv420p "$out/.flythrough.tmp.mp4"
   mv "$out/.flythrough.tmp.mp4" "$out/flythrough.mp4"
+  if [[ ${#mpr[@]} -gt 0 ]]; then
+    ffmpeg -loglevel error -y -framerate 12 -i "$out/mpr/mpr_%04d.png" -vf 'pad=ceil(iw/2)*2:ceil(ih/2)*2' \
+      -pix_fmt yuv420p "$out/.flythrough-mpr.tmp.mp4"
+    mv "$out/.flythrough-mpr.tmp.mp4" "$out/flythrough-mpr.mp4"
+  fi
 else
   echo "flythrough.sh: ffmpeg is not installed (make deps installs it): no video" >&2
 fi
