@@ -101,9 +101,20 @@ struct MprRenderer::Impl {
     };
     value = interpolate(nullptr);
     bits = 0;
+    // A masked or lifted object is at most its floor, so below its threshold, where no corner carries its label:
+    // most pixels skip most objects.
+    uint32_t corner_labels[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+    if (fs.labels)
+      for (int c = 0; c < 8; ++c)
+        corner_labels[c] = static_cast<uint32_t>(
+            fs.labels[fs.index(i0[0] + (c & 1 ? di : 0), i0[1] + (c & 2 ? dj : 0), i0[2] + (c & 4 ? dk : 0))]);
     for (std::size_t s = 0; s < surfaces.size(); ++s) {
-      const float f = surfaces[s].is_object ? interpolate(&surfaces[s].object) : value;
-      if (f > surfaces[s].threshold) bits |= 1u << s;
+      const SurfaceOutline& o = surfaces[s];
+      if (o.is_object && o.object.kind != FieldKind::Volume &&
+          std::find(corner_labels, corner_labels + 8, o.object.label) == corner_labels + 8)
+        continue;
+      const float f = o.is_object ? interpolate(&o.object) : value;
+      if (f > o.threshold) bits |= 1u << s;
     }
     return true;
   }
