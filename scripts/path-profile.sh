@@ -47,6 +47,7 @@ set object 1 circle at $min_s, $min_d size char 0.8 fs empty border lc rgb "red"
 plot "$tsv" using 1:2 with linespoints pt 7 ps 0.5 lw 2 title "largest inscribed sphere", \
      "$tsv" using 1:4 with lines lw 1 dt 2 title "circle of the cross-section's area"
 GP
+chmod 644 "$tmp"  # mktemp made it private
 mv "$tmp" "$out"
 trap - EXIT
 printf 'path-profile.sh: %s (narrowest %.1f mm at %.1f mm along the path, frame %d)\n' "$out" "$min_d" "$min_s" "$min_f"
