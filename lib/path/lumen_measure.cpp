@@ -106,27 +106,33 @@ double LumenMeasure::mask_at(const Vec3& p) const {
   return m;
 }
 
-double LumenMeasure::distance_to_wall(const Vec3& world, double reach) const {
-  if (empty()) return kInf;
+std::vector<Vec3> LumenMeasure::walls_near(const Vec3& world, double reach) const {
+  std::vector<Vec3> out;
+  if (empty()) return out;
   const Vec3 p = box_.world_to_index(world);
   std::array<int64_t, 3> lo{}, hi{};
   for (int a = 0; a < 3; ++a) {
     const double r = reach / box_.spacing[a];
-    lo[a] = std::max<int64_t>(0, static_cast<int64_t>(std::floor(p[a] - r)));
-    hi[a] = std::min(box_.size[a] - 1, static_cast<int64_t>(std::ceil(p[a] + r)));
+    lo[a] = static_cast<int64_t>(std::clamp(std::floor(p[a] - r), 0.0, static_cast<double>(box_.size[a] - 1)));
+    hi[a] = static_cast<int64_t>(std::clamp(std::ceil(p[a] + r), 0.0, static_cast<double>(box_.size[a] - 1)));
   }
-  double best = kInf;
   const Vec3& s = box_.spacing;
   for (int64_t k = lo[2]; k <= hi[2]; ++k)
     for (int64_t j = lo[1]; j <= hi[1]; ++j)
       for (int64_t i = lo[0]; i <= hi[0]; ++i) {
         if (inside_[static_cast<std::size_t>(box_.linear_index(i, j, k))] != kWall) continue;
-        const double x = (static_cast<double>(i) - p[0]) * s[0], y = (static_cast<double>(j) - p[1]) * s[1],
-                     z = (static_cast<double>(k) - p[2]) * s[2];
-        best = std::min(best, x * x + y * y + z * z);
+        // In the box's own axes, scaled to mm: distances are those of the world (the direction is a rotation).
+        const Vec3 w{(static_cast<double>(i) - p[0]) * s[0], (static_cast<double>(j) - p[1]) * s[1],
+                     (static_cast<double>(k) - p[2]) * s[2]};
+        if (dot(w, w) <= reach * reach) out.push_back(w);
       }
-  best = std::sqrt(best);
-  return best <= reach ? best : kInf;
+  return out;
+}
+
+double LumenMeasure::distance_to_wall(const Vec3& world, double reach) const {
+  double best = kInf;
+  for (const Vec3& w : walls_near(world, reach)) best = std::min(best, dot(w, w));
+  return std::sqrt(best);
 }
 
 LumenSection LumenMeasure::measure(const Vec3& eye, const Vec3& normal) const {
@@ -178,7 +184,22 @@ LumenSection LumenMeasure::measure(const Vec3& eye, const Vec3& normal) const {
   // the start, so every wall voxel it can need lies within `reach` of the start.
   const double voxel = std::max({box_.spacing[0], box_.spacing[1], box_.spacing[2]});
   const double reach = std::sqrt(best_d2) + 5 * voxel;
-  auto radius = [&](const Vec3& c) { return distance_to_wall(c, reach); };
+  // The wall voxels within reach of the start, once, relative to it in the box's axes (mm): each trial centre is
+  // then a few multiply-adds a wall voxel.
+  const std::vector<Vec3> walls = walls_near(start, reach);
+  const Mat3 to_box = box_.world_to_index_linear();
+  auto radius = [&](const Vec3& c) {
+    const Vec3 d = sub(c, start);
+    Vec3 o{};
+    for (int a = 0; a < 3; ++a)
+      o[a] = (to_box[3 * a] * d[0] + to_box[3 * a + 1] * d[1] + to_box[3 * a + 2] * d[2]) * box_.spacing[a];
+    double best = kInf;
+    for (const Vec3& w : walls) {
+      const Vec3 e = sub(w, o);
+      best = std::min(best, dot(e, e));
+    }
+    return std::sqrt(best);
+  };
   Vec3 centre = start;
   double r = radius(centre);
   for (double step = voxel / 2; step > voxel / 256; step /= 2) {

@@ -50,6 +50,8 @@ class LumenMeasure {
   bool empty() const { return box_.voxel_count() == 0; }
 
  private:
+  // The wall voxel centres within `reach` of a world point, as offsets from it in mm along the box's axes.
+  std::vector<Vec3> walls_near(const Vec3& world, double reach) const;
   double mask_at(const Vec3& box_index) const;  // trilinear interpolant of the binary mask, 0 outside the box
   bool lumen_voxel(int64_t i, int64_t j, int64_t k) const;
 

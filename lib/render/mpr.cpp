@@ -220,6 +220,7 @@ void MprRenderer::draw(const SliceView& view, const CameraFrame& camera, RgbImag
   // The eye: a ring around its pixel and the pixel itself; the view direction: a line from it, as long as the
   // direction lies in the plane (a view straight through the plane shows as no line).
   auto plot = [&](double fx, double fy) {
+    if (!(fx >= 0 && fy >= 0 && fx < n && fy < n)) return;  // an eye far off the panel, or NaN
     const auto x = static_cast<int>(std::floor(fx)), y = static_cast<int>(std::floor(fy));
     if (x < 0 || y < 0 || x >= n || y >= n) return;
     std::copy(kEyeMarkerColor.begin(), kEyeMarkerColor.end(), out.at(x0 + x, y0 + y));

@@ -95,8 +95,10 @@ void PathExtras::frame(int f, const ve::FrameImages& images, nlohmann::json& fs)
     fs["target_distance_mm"] = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
   }
   if (lumen_) {
+    const auto t0 = std::chrono::steady_clock::now();
     const ve::LumenSection s = lumen_->measure(cam.eye, ve::path_tangent(path_, i));
-    nlohmann::json j = {{"eye_in_lumen", s.eye_in_lumen}, {"diameter_mm", nullptr}, {"area_mm2", nullptr}};
+    nlohmann::json j = {{"eye_in_lumen", s.eye_in_lumen}, {"diameter_mm", nullptr}, {"area_mm2", nullptr},
+                        {"ms", ms_since(t0)}};
     if (s.eye_in_lumen) j["area_mm2"] = s.area_mm2;
     if (s.diameter_mm) {
       j["diameter_mm"] = *s.diameter_mm;
