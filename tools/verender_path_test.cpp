@@ -20,8 +20,8 @@ namespace fs = std::filesystem;
 namespace {
 
 const std::string kTool = std::string(VE_TOOLS_DIR) + "/verender";
-constexpr double kFirst = 10, kStep = 4;
-constexpr int kFrames = 12;
+constexpr double kFirst = 10, kStep = 2;
+constexpr int kFrames = 23;
 
 class VerenderPath : public ::testing::Test {
  protected:
@@ -51,7 +51,8 @@ class VerenderPath : public ::testing::Test {
     ve::write_volume(ve::Volume(other, ve::ScalarType::UInt8), path("small.nrrd"));
   }
   static void TearDownTestSuite() {
-    fs::remove_all(dir_);
+    // VE_KEEP_TEST_OUTPUT=1 keeps the flight's stats, for scripts/path-profile.sh (the README's stenosis chart).
+    if (!std::getenv("VE_KEEP_TEST_OUTPUT")) fs::remove_all(dir_);
     delete tube_;
   }
 
@@ -120,7 +121,7 @@ TEST_F(VerenderPath, MeasuresTheNarrowingAndDrawsTheSlices) {
 TEST_F(VerenderPath, ShardsAgreeOnTheDistanceAlongThePath) {
   ASSERT_EQ(run("--output " + path("a_%02d.png") + " --stats " + path("shard.json") + " --shard 1/3"), 0);
   const nlohmann::json s = stats("shard.json");
-  ASSERT_EQ(s["frames"].size(), 4u);
+  ASSERT_EQ(s["frames"].size(), static_cast<std::size_t>((kFrames - 1 + 2) / 3));  // frames 1, 4, 7, ...
   for (const auto& fr : s["frames"])
     EXPECT_NEAR(fr["distance_along_path_mm"].get<double>(), kStep * fr["index"].get<int>(), 1e-6);
 }
