@@ -111,7 +111,7 @@ TEST_F(VerenderPath, MeasuresTheNarrowingAndDrawsTheSlices) {
   EXPECT_NEAR(kFirst + kStep * narrowest, 0.45 * tube_->length, kStep / 2 + 1e-9);
   EXPECT_EQ(s["summary"]["narrowest_lumen"]["frame"].get<int>(), narrowest);
   // Over the lumen's box only: the tube's 12 mm across, its slant and a voxel's margin, not the scan's 34 voxels.
-  EXPECT_EQ(s["lumen"]["distance_transform_box"][0].get<int>(), 18);
+  EXPECT_EQ(s["lumen_distance_transform"]["box"][0].get<int>(), 18);
   const ve::Image mpr = ve::read_image(path("m_05.png"));
   EXPECT_EQ(mpr.width, 48 + 32);
   EXPECT_EQ(mpr.height, 64);

@@ -23,9 +23,13 @@ nlohmann::json point_json(const ve::Vec3& p) { return {p[0], p[1], p[2]}; }
 }  // namespace
 
 void add_extra_options(CLI::App& app, ExtraOptions& o) {
-  app.add_option("--lumen", o.lumen_path,
-                 "Lumen mask on the scan's grid (nonzero voxels are lumen, e.g. vesegment airway): the stats give "
-                 "each frame's lumen diameter (largest inscribed sphere) and cross-section area");
+  if (const CLI::Option* lumen = app.get_option_no_throw("--lumen")) {
+    o.shared_lumen = lumen;
+  } else {
+    app.add_option("--lumen", o.lumen_path,
+                   "Lumen mask on the scan's grid (nonzero voxels are lumen, e.g. vesegment airway): the stats give "
+                   "each frame's lumen diameter (largest inscribed sphere) and cross-section area");
+  }
   app.add_option("--target", o.target_text, "X,Y,Z: the stats give each frame's eye distance to this point (mm)");
   app.add_option("--target-coordinates", o.target_coordinates, "world (LPS mm) | index (voxel indices of the scan)")
       ->check(CLI::IsMember({"world", "index"}))->capture_default_str();
@@ -63,13 +67,16 @@ PathExtras::PathExtras(const ExtraOptions& o, const ve::Volume& scan, const ve::
     mo.outlines = !o.mpr_no_outlines;
     mpr_ = std::make_unique<ve::MprRenderer>(scan, labels, octree, scene, mo);
   }
-  if (!o.lumen_path.empty()) {
-    inputs_.push_back(o.lumen_path);
-    const ve::Volume lumen = ve::load_labels(o.lumen_path, scan.grid());
+  const std::string lumen_path =
+      o.shared_lumen && o.shared_lumen->count() > 0 ? o.shared_lumen->as<std::string>() : o.lumen_path;
+  if (!lumen_path.empty()) {
+    lumen_path_ = lumen_path;
+    inputs_.push_back(lumen_path);
+    const ve::Volume lumen = ve::load_labels(lumen_path, scan.grid());
     const auto t0 = std::chrono::steady_clock::now();
     lumen_ = std::make_unique<ve::LumenMeasure>(lumen);
     distance_transform_ms_ = ms_since(t0);
-    if (lumen_->empty()) throw ve::InputError(o.lumen_path, "no lumen voxel (all zero)");
+    if (lumen_->empty()) throw ve::InputError(lumen_path, "no lumen voxel (all zero)");
   }
 }
 
@@ -79,9 +86,7 @@ void PathExtras::describe(nlohmann::json& stats) const {
   if (target_) stats["target"] = point_json(*target_);
   if (lumen_) {
     const auto& b = lumen_->box().size;
-    stats["lumen"] = {{"file", options_.lumen_path},
-                      {"distance_transform_box", {b[0], b[1], b[2]}},
-                      {"distance_transform_ms", distance_transform_ms_}};
+    stats["lumen_distance_transform"] = {{"file", lumen_path_}, {"box", {b[0], b[1], b[2]}}, {"ms", distance_transform_ms_}};
   }
   if (mpr_) stats["mpr"] = {{"layout", options_.mpr_layout}, {"level", options_.window.level}, {"width", options_.window.width}};
 }

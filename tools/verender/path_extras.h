@@ -19,6 +19,8 @@ namespace verender {
 
 struct ExtraOptions {
   std::string lumen_path, target_text, target_coordinates = "world";
+  // --lumen may already be verender's own (the coverage tracking reads the same mask): then it is read from there.
+  const CLI::Option* shared_lumen = nullptr;
   std::string mpr_pattern, mpr_layout = "beside";
   ve::Window window;
   bool mpr_no_outlines = false;
@@ -49,6 +51,7 @@ class PathExtras {
   int png_compression_;
   std::vector<double> along_;
   std::optional<ve::Vec3> target_;
+  std::string lumen_path_;
   std::unique_ptr<ve::LumenMeasure> lumen_;
   double distance_transform_ms_ = 0;
   std::unique_ptr<ve::MprRenderer> mpr_;
