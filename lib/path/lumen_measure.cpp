@@ -147,8 +147,8 @@ LumenSection LumenMeasure::measure(const Vec3& eye, const Vec3& normal) const {
 
   // The cross-section: the plane's samples, h apart, 4-connected to the eye's where the mask's interpolant is at
   // least 0.5 (the wall half-way between a lumen and a background voxel centre). The box bounds the search.
-  const Vec3 ext{static_cast<double>(box_.size[0]) * box_.spacing[0], static_cast<double>(box_.size[1]) * box_.spacing[1],
-                 static_cast<double>(box_.size[2]) * box_.spacing[2]};
+  Vec3 ext{};
+  for (int a = 0; a < 3; ++a) ext[a] = static_cast<double>(box_.size[a]) * box_.spacing[a];
   const auto limit = static_cast<int64_t>(std::ceil(norm(ext) / h));
   auto key = [limit](int64_t a, int64_t b) { return (a + limit) * (2 * limit + 1) + (b + limit); };
   std::unordered_set<int64_t> seen{key(0, 0)};

@@ -198,7 +198,8 @@ void MprRenderer::draw(const SliceView& view, const CameraFrame& camera, RgbImag
   for (int y = 0; y < n; ++y)
     for (int x = 0; x < n; ++x) {
       const float v = values[static_cast<std::size_t>(y) * static_cast<std::size_t>(n) + x];
-      const auto grey = std::isnan(v) ? uint8_t{0} : static_cast<uint8_t>(std::clamp((v - lo) * gain + 0.5, 0.0, 255.0));
+      const auto grey =
+          std::isnan(v) ? uint8_t{0} : static_cast<uint8_t>(std::clamp((v - lo) * gain + 0.5, 0.0, 255.0));
       uint8_t* p = out.at(x0 + x, y0 + y);
       p[0] = p[1] = p[2] = grey;
     }

@@ -49,7 +49,11 @@ void add_extra_options(CLI::App& app, ExtraOptions& o) {
 PathExtras::PathExtras(const ExtraOptions& o, const ve::Volume& scan, const ve::Volume* labels,
                        const ve::Octree& octree, const ve::Scene& scene, const std::vector<ve::CameraFrame>& path,
                        const std::vector<std::string>& inputs, std::size_t frame_count, int png_compression)
-    : options_(o), path_(path), inputs_(inputs), png_compression_(png_compression), along_(ve::distance_along_path(path)) {
+    : options_(o),
+      path_(path),
+      inputs_(inputs),
+      png_compression_(png_compression),
+      along_(ve::distance_along_path(path)) {
   if (!o.target_text.empty()) {
     const ve::Vec3 t = ve::parse_triple("--target", o.target_text);
     target_ = o.target_coordinates == "index" ? scan.grid().index_to_world(t) : t;
@@ -86,9 +90,12 @@ void PathExtras::describe(nlohmann::json& stats) const {
   if (target_) stats["target"] = point_json(*target_);
   if (lumen_) {
     const auto& b = lumen_->box().size;
-    stats["lumen_distance_transform"] = {{"file", lumen_path_}, {"box", {b[0], b[1], b[2]}}, {"ms", distance_transform_ms_}};
+    stats["lumen_distance_transform"] = {
+        {"file", lumen_path_}, {"box", {b[0], b[1], b[2]}}, {"ms", distance_transform_ms_}};
   }
-  if (mpr_) stats["mpr"] = {{"layout", options_.mpr_layout}, {"level", options_.window.level}, {"width", options_.window.width}};
+  if (mpr_)
+    stats["mpr"] = {
+        {"layout", options_.mpr_layout}, {"level", options_.window.level}, {"width", options_.window.width}};
 }
 
 void PathExtras::frame(int f, const ve::FrameImages& images, nlohmann::json& fs) {
