@@ -41,9 +41,11 @@ coverage = None
 try:
     summary = json.load(open(os.path.join(out, "stats.json")))["summary"]
     frames = summary["frames"]
-    # Filled when flythrough.sh's stats carry a coverage figure: a number, or an object with its "fraction".
-    c = summary.get("coverage")
-    coverage = c.get("fraction") if isinstance(c, dict) else c
+except (OSError, ValueError, KeyError):
+    pass
+try:
+    # The wall's share seen within 20 mm of the path (flythrough.sh's coverage.json), in per cent.
+    coverage = round(json.load(open(os.path.join(out, "coverage.json")))["coverage_percent"], 1)
 except (OSError, ValueError, KeyError):
     pass
 error = ""

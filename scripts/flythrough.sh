@@ -4,16 +4,18 @@
 #
 #   scripts/flythrough.sh --ct SCAN [--segmentation SEG [--structures a,b,...] [--ml]] [--to carina|left|right|
 #                         end|X,Y,Z] [--return] [--frames N] [--size WxH] [--output DIR] [--build DIR] [--threads T]
-#                         [--samples 1|4|9|16] [--demo]
+#                         [--samples 1|4|9|16] [--mpr] [--demo]
 #
 # SCAN: a volume file (NIfTI, NRRD, MetaImage) or a DICOM series folder. SEG: the background objects from a
 # segmentation made elsewhere, with its names and colours (vesegment import), instead of competitive growing.
 # --demo: the bundled chest-cta, 24 frames of 384x384 (what `make demo` runs). --samples: rays a pixel, for frames
 # meant to be watched (4 by default: the rotated grid; verender --help). Outputs in --output (default
 # out/flythrough): airway.nrrd and airway.json (the landmarks), path.json, scene-labels.nrrd, scene.veoct, both.json
-# (the scene), frames/frame_NNNN.png, rays/rays_NNNN.png, stats.json, contact-sheet.png, flythrough.mp4, and the wall
-# coverage within 20 mm of the path: coverage.json (seen share, unseen patches), unseen.nrrd (their labels),
-# coverage.png (the chart). Exit 1 when the scan shows no airway.
+# (the scene), frames/frame_NNNN.png, rays/rays_NNNN.png, stats.json (with the airway's diameter and area at each
+# eye), path-profile.png (the diameter along the path), contact-sheet.png, flythrough.mp4, and the wall coverage
+# within 20 mm of the path: coverage.json (seen share, unseen patches), unseen.nrrd (their labels), coverage.png (the
+# chart); with --mpr also mpr/mpr_NNNN.png and flythrough-mpr.mp4: the view beside the axial, coronal and sagittal
+# slices through the eye. Exit 1 when the scan shows no airway.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 build=$here/build
@@ -26,6 +28,7 @@ ct=
 to=carina
 back=()
 scene_args=()
+mpr=()
 while [[ $# -gt 0 ]]; do
   case $1 in
     --demo) frames=24; size=384x384; ct=${ct:-$here/testdata/chest-cta/ct.nii.gz} ;;
@@ -40,7 +43,8 @@ while [[ $# -gt 0 ]]; do
     --size) size=$2; shift ;;
     --threads) threads=$2; shift ;;
     --samples) samples=$2; shift ;;
-    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
+    --mpr) mpr=(--mpr "$out/mpr/mpr_%04d.png" --mpr-layout grid) ;;
+    -h|--help) sed -n '2,18p' "$0"; exit 0 ;;
     *) echo "flythrough.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
   shift
@@ -57,20 +61,25 @@ step "airway, camera path, background objects, octree (scripts/prepare-scene.sh)
 scan=$(ls -d "$out"/ct* | head -1)
 
 step "render $frames frames of $size"
-rm -rf "$out/frames" "$out/rays"
+rm -rf "$out/frames" "$out/rays" "$out/mpr"
+[[ ${#mpr[@]} -eq 0 ]] || mpr[1]=$out/mpr/mpr_%04d.png  # --output may have come after --mpr
 "$bin/verender" --volume "$scan" --labels "$out/scene-labels.nrrd" --octree "$out/scene.veoct" --scene "$out/both.json" \
   --camera "$out/path.json" --size "$size" --threads "$threads" --samples "$samples" --output "$out/frames/frame_%04d.png" \
-  --rays "$out/rays/rays_%04d.png" --stats "$out/stats.json" \
+  --rays "$out/rays/rays_%04d.png" --stats "$out/stats.json" "${mpr[@]}" \
   --lumen "$out/airway.nrrd" --coverage-within-mm 20 --coverage "$out/coverage.json" --unseen "$out/unseen.nrrd" --coverage-chart "$out/coverage.png"
+"$here/scripts/path-profile.sh" "$out/stats.json" "$out/path-profile.png" --title "Airway diameter along the path" >&2
 
 "$here/scripts/frames-to-video.sh" "$out"
 t1=$(date +%s.%N)
-python3 - "$out/stats.json" "$out/airway.json" "$t0" "$t1" <<'PY'
+python3 - "$out/stats.json" "$out/airway.json" "$out/coverage.json" "$t0" "$t1" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))["summary"]
 a = json.load(open(sys.argv[2]))
+c = json.load(open(sys.argv[3]))
 print("flythrough: airway %.1f ml at threshold %g%s; %d frames, median %.1f ms a frame (render only), %.2f local rays "
-      "per pixel, %.1f s in all" % (a["volume_ml"], a["threshold"], "" if a["carina"] else " (no carina in the scan)",
-      s["frames"], s["time_ms"]["median"], s["local_rays_per_pixel"]["mean"], float(sys.argv[4]) - float(sys.argv[3])))
+      "per pixel; %.1f %% of the wall within 20 mm seen; %.1f s in all" % (
+      a["volume_ml"], a["threshold"], "" if a["carina"] else " (no carina in the scan)", s["frames"],
+      s["time_ms"]["median"], s["local_rays_per_pixel"]["mean"], c["coverage_percent"],
+      float(sys.argv[5]) - float(sys.argv[4])))
 PY
 echo "outputs in $out"

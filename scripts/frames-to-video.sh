@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The contact sheet (12 frames spread over the path) and the video (ffmpeg, 12 frames a second) of a fly-through's
-# rendered frames, written beside them: OUTDIR/frames/frame_NNNN.png -> OUTDIR/contact-sheet.png, OUTDIR/flythrough.mp4.
+# rendered frames, written beside them: OUTDIR/frames/frame_NNNN.png -> OUTDIR/contact-sheet.png, OUTDIR/flythrough.mp4,
+# and where verender wrote slices beside them (--mpr OUTDIR/mpr/mpr_NNNN.png), OUTDIR/flythrough-mpr.mp4.
 # Shared by flythrough.sh and the merge step of flythrough.sbatch.
 #
 #   scripts/frames-to-video.sh OUTDIR
@@ -25,6 +26,12 @@ if command -v ffmpeg >/dev/null 2>&1; then
   ffmpeg -loglevel error -y -framerate 12 -start_number "$((10#${first#frame_}))" -i "$out/frames/frame_%04d.png" \
     -pix_fmt yuv420p "$out/.flythrough.tmp.mp4"
   mv "$out/.flythrough.tmp.mp4" "$out/flythrough.mp4"
+  if compgen -G "$out/mpr/mpr_*.png" >/dev/null; then
+    # The grid layout's size may be odd; yuv420p needs even sides.
+    ffmpeg -loglevel error -y -framerate 12 -start_number "$((10#${first#frame_}))" -i "$out/mpr/mpr_%04d.png" \
+      -vf 'pad=ceil(iw/2)*2:ceil(ih/2)*2' -pix_fmt yuv420p "$out/.flythrough-mpr.tmp.mp4"
+    mv "$out/.flythrough-mpr.tmp.mp4" "$out/flythrough-mpr.mp4"
+  fi
 else
   echo "frames-to-video.sh: ffmpeg is not installed (make deps installs it): no video" >&2
 fi

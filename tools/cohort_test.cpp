@@ -100,7 +100,10 @@ TEST_F(Cohort, OneBrokenScanFailsAloneAndIsInTheTable) {
     EXPECT_EQ((*good)["exit_code"], 0);
     EXPECT_EQ((*good)["frames"], 4);
     EXPECT_EQ((*good)["error"], "");
-    EXPECT_TRUE((*good)["coverage"].is_null());  // flythrough.sh writes no coverage yet
+    // The wall's share seen within 20 mm of the path: four frames see some of it, never all.
+    ASSERT_TRUE((*good)["coverage"].is_number()) << good->dump();
+    EXPECT_GT((*good)["coverage"].get<double>(), 0);
+    EXPECT_LT((*good)["coverage"].get<double>(), 100);
   }
   EXPECT_EQ(broken["status"], "failed");
   EXPECT_EQ(broken["exit_code"], 1);

@@ -19,6 +19,7 @@
 #include "io/scene_data.h"
 #include "tool_main.h"
 #include "verender/coverage.h"
+#include "verender/path_extras.h"
 
 namespace {
 
@@ -57,6 +58,7 @@ int main(int argc, char** argv) {
          est_min_pixels = ve::RenderOptions{}.est_min_pixels_per_cell;
   bool depth_any = false;
   ve::verender::CoverageOptions coverage_options;
+  ve::verender::ExtraOptions extra;
   app.add_option("--volume", volume_path, "The scan")->required();
   app.add_option("--labels", labels_path, "Label volume the octree was built with");
   app.add_option("--octree", octree_path, "Octree from vebuild-octree")->required();
@@ -112,7 +114,8 @@ int main(int argc, char** argv) {
   app.add_option("--hole-fill", hole_fill, "Recover pixels EST left blank: on | off")->check(CLI::IsMember({"on", "off"}));
   app.add_option("--packets", packets, "Local rays eight at a time (on) or one at a time, as in the paper (off)")
       ->check(CLI::IsMember({"on", "off"}))->capture_default_str();
-  ve::verender::add_coverage_options(app, coverage_options);
+  ve::verender::add_coverage_options(app, coverage_options);  // first: it registers --lumen, which extras share
+  ve::verender::add_extra_options(app, extra);
   app.footer(
       "The composite view (scene JSON, see lib/render/README.md): a surface's \"opacity\": {\"facing\": a, \"edge\": "
       "b, \"exponent\": k} is a + (b - a)(1 - |n.v|)^k, so a semi-transparent wall is clearer where it faces the eye "
@@ -166,6 +169,7 @@ int main(int argc, char** argv) {
     ve::verender::CoverageRun coverage(coverage_options, scan, scene, path, inputs);
     coverage.prepare(opt);
     ve::Renderer renderer(scan, lp, octree, scene, opt, scene_path);
+    ve::verender::PathExtras extras(extra, scan, lp, octree, scene, path, inputs, frames.size(), png_compression);
     ve::FrameImages img;
     img.width = w;
     img.height = h;
@@ -183,6 +187,7 @@ int main(int argc, char** argv) {
     stats["packets"] = opt.packets;
     stats["samples"] = samples;
     stats["sample_pattern"] = ve::sample_pattern(samples);
+    extras.describe(stats);
     stats["frames"] = nlohmann::json::array();
     auto behind_wall_json = [&](const ve::FrameStats& st) {
       nlohmann::json j = {{"pixels", st.behind_wall_pixels}, {"nearest_mm", nullptr}};
@@ -240,7 +245,7 @@ int main(int argc, char** argv) {
           }
           ve::write_image_u8(ve::format_frame(rays_pattern, f), w, h, 3, heat.data(), png_compression);
         }
-        stats["frames"].push_back({{"index", f},
+        nlohmann::json frame_stats = {{"index", f},
                                    {"time_ms", st.time_ms},
                                    {"cpu_ms", st.cpu_ms},
                                    {"samples", st.samples},
@@ -252,8 +257,10 @@ int main(int argc, char** argv) {
                                    {"holes_detected", st.holes_detected},
                                    {"holes_filled", st.holes_filled},
                                    {"surfaces", surface_json(st)},
-                                   {"behind_wall", behind_wall_json(st)}});
-        if (!frame_coverage.is_null()) stats["frames"].back()["coverage"] = frame_coverage;
+                                   {"behind_wall", behind_wall_json(st)}};
+        if (!frame_coverage.is_null()) frame_stats["coverage"] = frame_coverage;
+        extras.frame(f, img, frame_stats);
+        stats["frames"].push_back(std::move(frame_stats));
         write_stats(false);
         progress.update(++done);
       }

@@ -87,8 +87,14 @@ TEST_F(VerenderCoverage, OutputsAndShardsMergedAsTheSingleRun) {
   EXPECT_LT(all["coverage_percent"].get<double>(), 100);  // behind the first eye is never seen
   EXPECT_EQ(all["frames"].size(), 12u);
   const auto stats = nlohmann::json::parse(slurp(path("stats.json")));
-  EXPECT_DOUBLE_EQ(stats["frames"][11]["coverage"]["coverage_percent"].get<double>(),
-                   all["coverage_percent"].get<double>());
+  // Each frame's own share: no frame sees more than all frames together, and some frame sees something.
+  double most = 0;
+  for (const auto& fr : stats["frames"]) {
+    const double p = fr["coverage"]["frame_seen_percent"].get<double>();
+    EXPECT_LE(p, all["coverage_percent"].get<double>() + 1e-9);
+    most = std::max(most, p);
+  }
+  EXPECT_GT(most, 0);
   EXPECT_TRUE(fs::file_size(path("chart.png")) > 0);
   const ve::Volume unseen = ve::read_volume(path("unseen.nrrd"));
   EXPECT_GT(unseen.value_range().second, 0);

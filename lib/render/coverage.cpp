@@ -157,10 +157,11 @@ CoverageTracker::CoverageTracker(const Wall& wall, const CoverageLimits& limits)
   min_facing_ = static_cast<uint16_t>(std::clamp(std::lround(c * FrameImages::kFacingScale), 0L, long{FrameImages::kFacingScale}));
 }
 
-double CoverageTracker::add_frame(int frame, const FrameImages& images) {
+CoverageTracker::FrameArea CoverageTracker::add_frame(int frame, const FrameImages& images) {
   if (images.wall_cell.size() != images.wall_t.size() || images.wall_cell.size() != images.wall_facing.size())
     throw std::invalid_argument("coverage: the frame has no wall hits (RenderOptions::record_wall_hits)");
-  double added = 0;
+  FrameArea area;
+  if (seen_in_frame_.size() != first_seen_.size()) seen_in_frame_.assign(first_seen_.size(), -1);
   // Neighbouring pixels mostly hit the same cell: one search a run of them, and once the run's cell is marked (or is
   // no wall cell) the rest of the run is passed over without reading its distances and facings.
   int64_t last_cell = -1, last_w = -1;
@@ -179,13 +180,18 @@ double CoverageTracker::add_frame(int frame, const FrameImages& images) {
     }
     last_done = true;
     if (last_w < 0) continue;
-    int32_t& seen = first_seen_[static_cast<std::size_t>(last_w)];
+    const auto w = static_cast<std::size_t>(last_w);
+    if (seen_in_frame_[w] != frame) {
+      seen_in_frame_[w] = frame;
+      area.seen_mm2 += wall_.area_mm2[w];
+    }
+    int32_t& seen = first_seen_[w];
     if (seen < 0 || frame < seen) {
-      if (seen < 0) added += wall_.area_mm2[static_cast<std::size_t>(last_w)];
+      if (seen < 0) area.first_seen_mm2 += wall_.area_mm2[w];
       seen = frame;
     }
   }
-  return added;
+  return area;
 }
 
 double CoverageRecord::seen_area_mm2() const {

@@ -58,9 +58,12 @@ struct CoverageLimits {
 class CoverageTracker {
  public:
   CoverageTracker(const Wall& wall, const CoverageLimits& limits);
-  // Marks the wall cells that the frame's pixels see (FrameImages::wall_cell, wall_t, wall_facing); returns the
-  // area in mm2 first seen in it.
-  double add_frame(int frame, const FrameImages& images);
+  struct FrameArea {
+    double first_seen_mm2 = 0;  // seen in no frame added before: depends on which frames came first
+    double seen_mm2 = 0;        // seen in this frame, whatever came before: the same in a shard as in one run
+  };
+  // Marks the wall cells that the frame's pixels see (FrameImages::wall_cell, wall_t, wall_facing).
+  FrameArea add_frame(int frame, const FrameImages& images);
   const std::vector<int32_t>& first_seen() const { return first_seen_; }  // -1: never
 
  private:
@@ -68,6 +71,7 @@ class CoverageTracker {
   float max_t_;
   uint16_t min_facing_;
   std::vector<int32_t> first_seen_;
+  std::vector<int32_t> seen_in_frame_;  // the last frame each cell was counted in, so a frame counts a cell once
   static constexpr std::size_t kFindCache = 4096;
   std::vector<std::pair<int64_t, int64_t>> find_cache_ = std::vector<std::pair<int64_t, int64_t>>(kFindCache, {-1, -1});
 };

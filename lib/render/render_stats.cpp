@@ -29,7 +29,7 @@ json summarize(std::vector<double> v) {
 
 // The per-frame measures whose distribution the summary gives.
 constexpr const char* kSummarizedKeys[] = {"time_ms", "cpu_ms", "local_rays_per_pixel", "ray_packets",
-                                           "macro_cells_rasterized", "pixels_hit"};
+                                           "macro_cells_rasterized", "pixels_hit", "mpr_ms"};
 
 std::string short_dump(const json& j) {
   std::string s = j.dump();
@@ -94,6 +94,19 @@ json render_stats_summary(const json& frames, const json& surfaces) {
     }
   }
   summary["nearest_behind_wall"] = nearest;
+  // With --lumen: the first frame of the smallest inscribed-sphere diameter (a stenosis), null without one.
+  json narrowest = nullptr;
+  for (const json& f : frames) {
+    if (!f.contains("lumen") || f.at("lumen").value("diameter_mm", json()).is_null()) continue;
+    const json& lumen = f.at("lumen");
+    const double d = lumen.at("diameter_mm").get<double>();
+    if (narrowest.is_null() || d < narrowest["diameter_mm"].get<double>())
+      narrowest = {{"frame", f.at("index")},
+                   {"diameter_mm", d},
+                   {"distance_along_path_mm", f.value("distance_along_path_mm", json())},
+                   {"sphere_centre", lumen.value("sphere_centre", json())}};
+  }
+  summary["narrowest_lumen"] = narrowest;
   json per_surface = json::array();
   for (std::size_t i = 0; i < surfaces.size(); ++i) {
     int64_t pixels = 0, boundary = 0;
@@ -139,7 +152,8 @@ json merge_render_stats(const std::vector<json>& shards, const std::vector<std::
     for (const std::string& key : keys_of(first)) settings.insert(key);
     for (const std::string& key : settings) {
       if (not_settings.count(key)) continue;
-      const json mine = shard.value(key, json()), theirs = first.value(key, json());
+      // Settings may hold times too (the lumen's distance transform): those differ from shard to shard.
+      const json mine = without_time_keys(shard.value(key, json())), theirs = without_time_keys(first.value(key, json()));
       if (mine != theirs)
         throw InputError(name, "its \"" + key + "\" " + short_dump(mine) + " differs from " + names[0] + "'s " +
                                    short_dump(theirs) + ": not shards of one run");

@@ -14,7 +14,9 @@ namespace ve {
 
 // Keys whose values are measured times (they differ from run to run and from shard to shard), at any depth.
 inline const std::vector<std::string>& render_stats_time_keys() {
-  static const std::vector<std::string> keys{"time_ms", "cpu_ms"};
+  // "ms": a measurement's own time (the lumen's, its distance transform's); mpr_ms and tracking_ms: the slices' and
+  // the coverage tracker's time a frame.
+  static const std::vector<std::string> keys{"time_ms", "cpu_ms", "mpr_ms", "tracking_ms", "ms"};
   return keys;
 }
 

@@ -127,12 +127,16 @@ nlohmann::json CoverageRun::add_frame(int frame, FrameImages& img) {
   nlohmann::json entry = nullptr;
   if (tracker_) {
     const auto t0 = std::chrono::steady_clock::now();
-    seen_ += tracker_->add_frame(frame, img);
+    const CoverageTracker::FrameArea area = tracker_->add_frame(frame, img);
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     record_.frames.push_back(frame);
     const double total = wall_.total_area_mm2();
     // tracking_ms: the tracker's time for the frame, beside the render's time_ms (its cost, render/README.md).
-    entry = {{"coverage_percent", total > 0 ? 100.0 * seen_ / total : 0.0}, {"seen_area_mm2", seen_}, {"tracking_ms", ms}};
+    // Only what the frame itself saw: the share seen so far depends on which frames a shard rendered before, and
+    // the stats of shards must merge into one run's. The running coverage is the coverage file's (merge-coverage).
+    entry = {{"frame_seen_percent", total > 0 ? 100.0 * area.seen_mm2 / total : 0.0},
+             {"frame_seen_area_mm2", area.seen_mm2},
+             {"tracking_ms", ms}};
   }
   if (overlay_) {
     const Wall& w = overlay_->wall;

@@ -37,7 +37,7 @@ class CoverageRun {
               const std::vector<std::string>& inputs);
   bool active() const { return tracker_ != nullptr || overlay_ != nullptr; }
   void prepare(RenderOptions& options) const;
-  // After the frame is rendered, before it is written: returns the frame's stats entry ({"coverage_percent": ...},
+  // After the frame is rendered, before it is written: returns the frame's stats entry ({"frame_seen_percent": ...},
   // null without --coverage) and tints img.rgb with --coverage-overlay.
   nlohmann::json add_frame(int frame, FrameImages& img);
   void finish();  // writes the outputs of the frames added so far
@@ -48,7 +48,6 @@ class CoverageRun {
   CoverageRecord record_;
   std::unique_ptr<CoverageTracker> tracker_;
   std::unique_ptr<CoverageRecord> overlay_;
-  double seen_ = 0;
 };
 
 // `verender merge-coverage --output all.json shard*.json [--unseen F] [--coverage-chart F]`.
