@@ -117,7 +117,8 @@ TEST_F(Cohort, OneBrokenScanFailsAloneAndIsInTheTable) {
   const auto tsv = lines_of(slurp(out / "summary.tsv"));
   ASSERT_EQ(tsv.size(), 4u);
   EXPECT_EQ(tsv[0], "name\tscan\tstatus\texit_code\tframes\tcoverage\tseconds\terror");
-  EXPECT_EQ(tsv[1].rfind("cta\t" + kTestdata + "/chest-cta/ct.nii.gz\tok\t0\t4\t\t", 0), 0u) << tsv[1];
+  EXPECT_EQ(tsv[1].rfind("cta\t" + kTestdata + "/chest-cta/ct.nii.gz\tok\t0\t4\t" + cta["coverage"].dump() + "\t", 0), 0u)
+      << tsv[1];
   EXPECT_NE(tsv[3].find("\tfailed\t1\t0\t\t"), std::string::npos) << tsv[3];
   EXPECT_NE(tsv[3].find(error), std::string::npos) << tsv[3];
   const auto md = lines_of(slurp(out / "summary.md"));
