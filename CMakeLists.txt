@@ -70,6 +70,9 @@ pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(ZLIB REQUIRED)
+# Whole-buffer gzip decompression, 3 to 5 times faster than zlib, for voxel data whose size the header gives
+# (lib/io/gzip.h); zlib stays for streams and for diagnosing bad data.
+pkg_check_modules(DEFLATE REQUIRED IMPORTED_TARGET libdeflate)
 find_package(Threads REQUIRED)
 find_package(GTest REQUIRED)
 
@@ -117,7 +120,7 @@ foreach(stage ${VE_STAGES})
   target_link_libraries(ve_${stage} PUBLIC ${links})
 endforeach()
 target_link_libraries(ve_core PUBLIC ZLIB::ZLIB)
-target_link_libraries(ve_io PRIVATE PkgConfig::OIIO ${GDCM_MSFF} ${GDCM_DSED} ${GDCM_COMMON})
+target_link_libraries(ve_io PRIVATE PkgConfig::OIIO PkgConfig::DEFLATE ${GDCM_MSFF} ${GDCM_DSED} ${GDCM_COMMON})
 target_include_directories(ve_io SYSTEM PRIVATE ${GDCM_INCLUDE_DIR})
 target_link_libraries(ve_compare PRIVATE PkgConfig::OIIO)
 # Everything, for the tools and the cross-stage tests in tools/.

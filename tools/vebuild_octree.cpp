@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
+#include "core/parallel.h"
 #include "io/atomic_file.h"
 #include "octree/object_field.h"
 #include "octree/octree.h"
@@ -16,7 +17,7 @@ int main(int argc, char** argv) {
                "vebuild-octree"};
   ve::add_version(app);
   std::string volume_path, labels_path, fields_path, output_path, report_path;
-  int macro_cell = 4;
+  int macro_cell = 4, threads = 0;
   app.add_option("--volume", volume_path, "The scan (NIfTI, NRRD, MetaImage or a DICOM folder)")->required();
   app.add_option("--labels", labels_path, "Label volume on the scan's grid; every label becomes an object");
   app.add_option("--fields", fields_path, "Object fields JSON (masked, lifted or volume field per label)");
@@ -24,6 +25,9 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(ve::Octree::kMinMacroCell, ve::Octree::kMaxMacroCell));
   app.add_option("--output", output_path, "Output octree file (.veoct)")->required();
   app.add_option("--report", report_path, "Write a JSON report: build time, node counts, sizes");
+  app.add_option("--threads", threads, "Threads (0: all cores); the octree does not depend on it")
+      ->check(CLI::Range(0, 256))
+      ->capture_default_str();
   return ve::run_tool(app, argc, argv, [&] {
     ve::refuse_overwriting_inputs(output_path, {volume_path, labels_path, fields_path});
     if (!report_path.empty()) ve::refuse_overwriting_inputs(report_path, {volume_path, labels_path, fields_path, output_path});
@@ -37,7 +41,8 @@ int main(int argc, char** argv) {
         throw ve::UsageError(fields_path + ": object " + std::to_string(f.label) + " needs --labels");
     ve::OctreeBuildStats stats;
     const ve::Octree octree =
-        ve::Octree::build(scan, labels_path.empty() ? nullptr : &labels, std::move(fields), macro_cell, &stats);
+        ve::Octree::build(scan, labels_path.empty() ? nullptr : &labels, std::move(fields), macro_cell, &stats,
+                          ve::resolve_threads(threads));
     const std::string bytes = octree.serialize();
     ve::write_file_atomically(output_path, bytes);
     if (!report_path.empty()) {

@@ -22,29 +22,39 @@ struct GrowArgs {
   int objects = 0;
   int64_t min_voxels = 1;
   int connectivity = 6;
+  int threads = 0;
 };
 
-// The median and 90th percentile of the scan over one label, from a histogram of 4096 bins over the scan's range:
-// what tells bone (cortex far above 600 HU) from contrast-filled blood in the report.
-std::pair<double, double> value_percentiles(const ve::Volume& ct, const std::vector<uint16_t>& labels, uint32_t label) {
+// The median and 90th percentile of the scan over each label 1..labels, from histograms of 4096 bins over the
+// scan's range: what tells bone (cortex far above 600 HU) from contrast-filled blood in the report. One pass over
+// the scan for all labels (a pass a label cost more than the growing itself on a clinical-size scan).
+std::vector<std::pair<double, double>> value_percentiles(const ve::Volume& ct, const std::vector<uint16_t>& labels,
+                                                         uint32_t top_label) {
   const auto [lo, hi] = ct.value_range();
   constexpr int kBins = 4096;
   const double width = hi > lo ? (hi - lo) / kBins : 1.0;
-  std::vector<int64_t> hist(kBins, 0);
-  int64_t n = 0;
-  for (std::size_t v = 0; v < labels.size(); ++v)
-    if (labels[v] == label) {
-      ++hist[static_cast<std::size_t>(std::clamp(static_cast<int>((ct.value(static_cast<int64_t>(v)) - lo) / width), 0, kBins - 1))];
-      ++n;
+  std::vector<std::vector<int64_t>> hist(top_label + 1, std::vector<int64_t>(kBins, 0));
+  std::vector<int64_t> n(top_label + 1, 0);
+  ve::visit_scalars(ct, [&](const auto* p) {
+    for (std::size_t v = 0; v < labels.size(); ++v) {
+      const uint32_t l = labels[v];
+      if (l == 0 || l > top_label) continue;
+      ++hist[l][static_cast<std::size_t>(std::clamp(static_cast<int>((static_cast<double>(p[v]) - lo) / width), 0, kBins - 1))];
+      ++n[l];
     }
-  auto at = [&](double q) {
-    int64_t sum = 0;
-    for (int b = 0; b < kBins; ++b)
-      if ((sum += hist[static_cast<std::size_t>(b)]) >= static_cast<int64_t>(std::ceil(q * static_cast<double>(n))))
-        return lo + (b + 0.5) * width;
-    return hi;
-  };
-  return n ? std::pair{at(0.5), at(0.9)} : std::pair{0.0, 0.0};
+  });
+  std::vector<std::pair<double, double>> out(top_label + 1, {0.0, 0.0});
+  for (uint32_t l = 1; l <= top_label; ++l) {
+    auto at = [&](double q) {
+      int64_t sum = 0;
+      for (int b = 0; b < kBins; ++b)
+        if ((sum += hist[l][static_cast<std::size_t>(b)]) >= static_cast<int64_t>(std::ceil(q * static_cast<double>(n[l]))))
+          return lo + (b + 0.5) * width;
+      return hi;
+    };
+    if (n[l]) out[l] = {at(0.5), at(0.9)};
+  }
+  return out;
 }
 
 void run_grow(const GrowArgs& a) {
@@ -57,6 +67,7 @@ void run_grow(const GrowArgs& a) {
   o.objects = a.objects;
   o.min_voxels = a.min_voxels;
   o.connectivity = a.connectivity;
+  o.threads = ve::resolve_threads(a.threads);
   if (a.seeds.empty() && a.objects < 1) throw ve::UsageError("grow needs --objects N or --seeds");
   // Checked before reading the scan, so a wrong command line fails at once.
   if (a.start < a.stop)
@@ -85,12 +96,15 @@ void run_grow(const GrowArgs& a) {
 
   json objects = json::array();
   const auto stats = ve::label_statistics(r.labels, ct.grid());
+  uint32_t top_label = 0;
+  for (const auto& ob : r.objects) top_label = std::max(top_label, ob.label);
+  const auto percentiles = value_percentiles(ct, r.labels, top_label);
   for (const auto& ob : r.objects) {
     json j;
     for (const auto& s : stats)
       if (s.label == ob.label) j = ve::label_json(s, ct.grid());
     if (j.is_null()) j = {{"label", ob.label}, {"voxels", 0}};
-    const auto [p50, p90] = value_percentiles(ct, r.labels, ob.label);
+    const auto [p50, p90] = percentiles[ob.label];
     j["value_median"] = p50;
     j["value_p90"] = p90;
     j["start_voxels"] = ob.start_voxels;
@@ -130,6 +144,7 @@ struct WatershedArgs {
   double sigma_mm = 1.0;
   double level = 0.05;
   int connectivity = 6;
+  int threads = 0;
 };
 
 void run_watershed(const WatershedArgs& a) {
@@ -141,7 +156,7 @@ void run_watershed(const WatershedArgs& a) {
   const ve::Volume ct = ve::read_volume(a.input);
   check_sigma_fits(a.sigma_mm, ct.grid(), a.input);
   ph.next();
-  const ve::QuantizedGradient g = ve::quantized_gradient(ct, a.sigma_mm);
+  const ve::QuantizedGradient g = ve::quantized_gradient(ct, a.sigma_mm, ve::resolve_threads(a.threads));
   ph.next();
   // ITK's Level: a fraction of the gradient's range, which the quantization maps onto 0..65535.
   const auto merge_level = static_cast<uint32_t>(std::lround(a.level * 65535.0));
@@ -176,6 +191,7 @@ struct MarkersArgs {
   double refine_band_mm = 3.0;
   double sigma_mm = 1.0;
   int connectivity = 6;
+  int threads = 0;
 };
 
 void run_markers(const MarkersArgs& a) {
@@ -207,9 +223,9 @@ void run_markers(const MarkersArgs& a) {
     std::fprintf(stderr, "vesegment: warning: %s has only one label: every voxel will get it\n", a.markers.c_str());
   std::vector<uint16_t> labels = std::move(painted.labels);
   {
-    const ve::QuantizedGradient g = ve::quantized_gradient(ct, a.sigma_mm);
+    ve::QuantizedGradient g = ve::quantized_gradient(ct, a.sigma_mm, ve::resolve_threads(a.threads));
     ph.next();
-    ve::watershed_from_markers(g.level, ct.grid(), labels, a.connectivity);
+    ve::watershed_from_markers(std::move(g.level), ct.grid(), labels, a.connectivity);
   }
   ph.next();
   if (!keep.empty()) {
@@ -373,6 +389,7 @@ int main(int argc, char** argv) {
   grow->add_option("--connectivity", ga.connectivity, "6 or 26")->check(CLI::IsMember({6, 26}));
   grow->add_option("--output", ga.output, "label volume (1..N by size)")->required();
   grow->add_option("--report", ga.report, "JSON report");
+  add_threads_option(grow, ga.threads);
 
   WatershedArgs wa;
   auto* ws = app.add_subcommand("watershed", "Watershed of the gradient magnitude from its regional minima, basins "
@@ -384,6 +401,7 @@ int main(int argc, char** argv) {
   ws->add_option("--connectivity", wa.connectivity, "6 or 26")->check(CLI::IsMember({6, 26}));
   ws->add_option("--output", wa.output, "label volume (basins 1..N by size)")->required();
   ws->add_option("--report", wa.report, "JSON report");
+  add_threads_option(ws, wa.threads);
 
   MarkersArgs ma;
   auto* mk = app.add_subcommand("markers", "Watershed from markers on the gradient magnitude");
@@ -404,6 +422,7 @@ int main(int argc, char** argv) {
   mk->add_option("--connectivity", ma.connectivity, "6 or 26")->check(CLI::IsMember({6, 26}));
   mk->add_option("--output", ma.output, "label volume")->required();
   mk->add_option("--report", ma.report, "JSON report");
+  add_threads_option(mk, ma.threads);
 
   MergeArgs ra;
   auto* mg = app.add_subcommand("merge", "Several label volumes into one scene label volume: source i becomes "

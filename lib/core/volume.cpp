@@ -1,5 +1,8 @@
 #include "core/volume.h"
 
+#include "core/huge_pages.h"
+#include "core/parallel.h"
+
 #include <zlib.h>
 
 #include <algorithm>
@@ -105,7 +108,16 @@ Volume::Volume(const Grid& grid, ScalarType type) : grid_(grid), type_(type) {
   for (int a = 0; a < 3; ++a)
     if (grid.size[a] <= 0) throw std::invalid_argument("Volume: non-positive size");
   const std::size_t n = byte_size();
-  data_ = std::shared_ptr<std::byte[]>(new std::byte[n]());
+  data_ = std::shared_ptr<std::byte[]>(new std::byte[n]);
+  advise_huge_pages(data_.get(), n);
+  std::memset(data_.get(), 0, n);
+}
+
+Volume::Volume(const Grid& grid, ScalarType type, std::shared_ptr<std::byte[]> data)
+    : grid_(grid), type_(type), data_(std::move(data)) {
+  for (int a = 0; a < 3; ++a)
+    if (grid.size[a] <= 0) throw std::invalid_argument("Volume: non-positive size");
+  if (!data_) throw std::invalid_argument("Volume: no data");
 }
 
 double Volume::value(int64_t linear) const {
@@ -131,10 +143,25 @@ void Volume::set_value(int64_t linear, double v) {
 
 std::pair<double, double> Volume::value_range() const {
   return visit_scalars(*this, [&](const auto* p) {
+    using T = std::remove_cv_t<std::remove_pointer_t<decltype(p)>>;
     const auto n = grid_.voxel_count();
     if (n == 0) return std::pair<double, double>{0.0, 0.0};
-    auto [lo, hi] = std::minmax_element(p, p + n);
-    return std::pair<double, double>{static_cast<double>(*lo), static_cast<double>(*hi)};
+    // Plain min and max by value (which vectorise, where minmax_element's iterators do not), per block on every
+    // core, then over the blocks in order. As minmax_element, the first least and the last greatest (which only
+    // tells -0 from +0).
+    constexpr int64_t kBlock = int64_t{1} << 22;
+    std::vector<std::pair<T, T>> part(static_cast<std::size_t>((n + kBlock - 1) / kBlock));
+    parallel_blocks(n, kBlock, resolve_threads(0), [&](int64_t b, int64_t e) {
+      T lo = p[b], hi = p[b];
+      for (int64_t i = b; i < e; ++i) {
+        lo = p[i] < lo ? p[i] : lo;
+        hi = p[i] < hi ? hi : p[i];
+      }
+      part[static_cast<std::size_t>(b / kBlock)] = {lo, hi};
+    });
+    T lo = part[0].first, hi = part[0].second;
+    for (const auto& [l, h] : part) lo = l < lo ? l : lo, hi = h < hi ? hi : h;
+    return std::pair<double, double>{static_cast<double>(lo), static_cast<double>(hi)};
   });
 }
 
@@ -151,13 +178,20 @@ Volume Volume::converted(ScalarType to) const {
 }
 
 uint32_t Volume::crc32() const {
-  uLong crc = ::crc32(0L, Z_NULL, 0);
+  // Blocks in parallel, joined in order by crc32_combine: the same checksum as one pass, in a fraction of the time
+  // on a clinical-size scan (every tool that pairs an octree with its scan computes it).
+  constexpr std::size_t kBlock = std::size_t{1} << 24;
   const std::size_t n = byte_size();
-  const std::size_t chunk = 1u << 30;
-  for (std::size_t off = 0; off < n; off += chunk) {
-    const auto len = static_cast<uInt>(std::min(chunk, n - off));
-    crc = ::crc32(crc, reinterpret_cast<const Bytef*>(bytes() + off), len);
-  }
+  const std::size_t blocks = (n + kBlock - 1) / kBlock;
+  std::vector<uLong> part(blocks);
+  parallel_blocks(static_cast<int64_t>(blocks), 1, resolve_threads(0), [&](int64_t b, int64_t) {
+    const std::size_t off = static_cast<std::size_t>(b) * kBlock;
+    const auto len = static_cast<uInt>(std::min(kBlock, n - off));
+    part[static_cast<std::size_t>(b)] = ::crc32(::crc32(0L, Z_NULL, 0), reinterpret_cast<const Bytef*>(bytes() + off), len);
+  });
+  uLong crc = ::crc32(0L, Z_NULL, 0);
+  for (std::size_t b = 0; b < blocks; ++b)
+    crc = ::crc32_combine(crc, part[b], static_cast<z_off_t>(std::min(kBlock, n - b * kBlock)));
   return static_cast<uint32_t>(crc);
 }
 

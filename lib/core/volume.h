@@ -58,6 +58,9 @@ class Volume {
  public:
   Volume() = default;
   Volume(const Grid& grid, ScalarType type);  // zero-filled
+  // Takes `data`, which must hold byte_size() bytes: a reader that decompresses into its own buffer hands it over
+  // instead of copying it (the pointer may alias into a larger buffer that `data` keeps alive).
+  Volume(const Grid& grid, ScalarType type, std::shared_ptr<std::byte[]> data);
 
   const Grid& grid() const { return grid_; }
   Grid& grid() { return grid_; }

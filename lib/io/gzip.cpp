@@ -1,5 +1,6 @@
 #include "io/gzip.h"
 
+#include <libdeflate.h>
 #include <zlib.h>
 
 #include <algorithm>
@@ -144,6 +145,27 @@ void inflate_exact(std::span<const std::byte> in, std::span<std::byte> out, cons
       name);
   s.read_exact(out.data(), out.size(), "compressed data");
   if (!s.at_end()) throw InputError(name, "compressed data inflates past the expected " + std::to_string(out.size()) + " bytes");
+}
+
+bool gunzip_whole(std::span<const std::byte> in, std::span<std::byte> out) {
+  const std::unique_ptr<libdeflate_decompressor, void (*)(libdeflate_decompressor*)> d(
+      libdeflate_alloc_decompressor(), libdeflate_free_decompressor);
+  if (!d) return false;
+  const auto starts_member = [&](std::size_t at) {
+    return in.size() - at >= 2 && in[at] == std::byte{0x1f} && in[at + 1] == std::byte{0x8b};
+  };
+  std::size_t in_at = 0, out_at = 0;
+  // Once `out` is full, a member that follows must inflate to nothing (libdeflate then reports insufficient space).
+  // Every member takes at least 18 bytes of input, so the loop ends.
+  while (starts_member(in_at)) {
+    std::size_t used = 0, produced = 0;
+    const libdeflate_result r = libdeflate_gzip_decompress_ex(d.get(), in.data() + in_at, in.size() - in_at,
+                                                              out.data() + out_at, out.size() - out_at, &used, &produced);
+    if (r != LIBDEFLATE_SUCCESS) return false;
+    in_at += used;
+    out_at += produced;
+  }
+  return in_at > 0 && out_at == out.size();
 }
 
 struct DeflateStream::Impl {

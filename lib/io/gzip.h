@@ -43,6 +43,14 @@ class InflateStream {
 // Inflates all of `in` into exactly `out`: shorter or longer streams are InputError(name, ...).
 void inflate_exact(std::span<const std::byte> in, std::span<std::byte> out, const std::string& name);
 
+// Inflates a whole gzip file held in memory, one member or several back to back (`cat a.gz b.gz`), into exactly
+// `out` with libdeflate, 3 to 5 times faster than zlib. libdeflate needs the output's size up front: it is the
+// caller's, from the image header, never the members' ISIZE fields (which hold the size modulo 4 GiB and are the
+// file's word, not the header's). Bytes after the last member that do not start another member are ignored, as
+// gzip and InflateStream ignore them. Returns false when the data do not fill `out` exactly (truncated, corrupt,
+// a failed CRC, longer than `out`): the caller then reads the file with InflateStream, whose error says which.
+bool gunzip_whole(std::span<const std::byte> in, std::span<std::byte> out);
+
 enum class DeflateFormat { Gzip, Zlib };
 
 // Deflates what is written to it, passing compressed chunks to `output` as they fill.

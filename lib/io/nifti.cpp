@@ -303,9 +303,11 @@ Volume read_nifti_impl(const std::string& path, const ReadOptions& options,
 
   Volume v;
   if (gz) {
-    z->skip(vox_offset - consumed, "NIfTI extensions");
-    io::InflateSource source(*z, path);
-    v = io::decode_voxels(source, type, swap != (std::endian::native == std::endian::big), grid, options, path);
+    // The header came through a small zlib stream; the voxels are inflated from the file's start in one go.
+    z.reset();
+    file.seek(0);
+    v = io::inflate_voxels(file, vox_offset, "NIfTI extensions", type, swap != (std::endian::native == std::endian::big),
+                           grid, options, path);
   } else {
     file.seek(vox_offset);
     io::RawSource source(file, bytes, true);

@@ -394,11 +394,8 @@ io::NrrdContents read_nrrd_impl(const std::string& path, const ReadOptions& opti
   skip_lines(*data, line_skip);
 
   if (gzip) {
-    io::check_compressed_size(data->remaining(), bytes + static_cast<std::uint64_t>(byte_skip), data_path);
-    InflateStream z(data->reader(), data_path);
-    z.skip(static_cast<std::uint64_t>(byte_skip), "byte skip");
-    io::InflateSource source(z, data_path);
-    return split_components(io::decode_voxels(source, type, big_endian, block, options, data_path));
+    return split_components(io::inflate_voxels(*data, static_cast<std::uint64_t>(byte_skip), "byte skip", type,
+                                               big_endian, block, options, data_path));
   }
   if (byte_skip == -1) {
     if (data->remaining() < bytes) {

@@ -31,7 +31,9 @@ Volume load_labels(const std::string& path, const Grid& scan_grid) {
     }
   });
   if (bad) throw InputError(path, "labels must be whole numbers from 0 to 65535");
-  return v.converted(hi <= 255 ? ScalarType::UInt8 : ScalarType::UInt16);
+  const ScalarType want = hi <= 255 ? ScalarType::UInt8 : ScalarType::UInt16;
+  // converted() always copies: a uint16 label volume that needs uint16 is kept as it is.
+  return v.type() == want ? v : v.converted(want);
 }
 
 }  // namespace ve

@@ -14,6 +14,7 @@
 
 #include "io/atomic_file.h"
 #include "core/error.h"
+#include "core/huge_pages.h"
 
 namespace ve::io {
 
@@ -251,31 +252,70 @@ Volume narrow_to_int32(const std::byte* raw, const Grid& grid, const std::string
 
 }  // namespace
 
-Volume decode_voxels(ByteSource& source, FileType type, bool big_endian, const Grid& grid, const ReadOptions& options,
+namespace {
+
+// What every source needs once the bytes are in memory: byte order, wide integers narrowed, floats checked.
+// `raw` holds the file's bytes for `grid`; for our own types it becomes the volume's buffer.
+Volume finish_voxels(std::shared_ptr<std::byte[]> raw, FileType type, bool big_endian, const Grid& grid,
                      const std::string& path) {
   const std::size_t width = file_type_size(type);
-  const std::uint64_t bytes = checked_byte_count(grid.size, width, options.max_bytes, path);
   const auto count = static_cast<std::size_t>(grid.voxel_count());
-  const bool swap = width > 1 && big_endian != (std::endian::native == std::endian::big);
-  const auto finish = [&] { source.expect_end(); };
-
-  if (type == FileType::UInt32 || type == FileType::Int64 || type == FileType::UInt64) {
-    std::unique_ptr<std::byte[]> raw(new std::byte[bytes]);
-    source.read_exact(raw.get(), bytes, "voxel data");
-    finish();
-    if (swap) swap_bytes(raw.get(), count, width);
-    if (type == FileType::UInt32) return narrow_to_int32<uint32_t>(raw.get(), grid, path, type);
-    if (type == FileType::Int64) return narrow_to_int32<int64_t>(raw.get(), grid, path, type);
-    return narrow_to_int32<uint64_t>(raw.get(), grid, path, type);
-  }
-
-  Volume v(grid, static_cast<ScalarType>(type));
-  source.read_exact(v.bytes(), bytes, "voxel data");
-  finish();
-  if (swap) swap_bytes(v.bytes(), count, width);
+  if (width > 1 && big_endian != (std::endian::native == std::endian::big)) swap_bytes(raw.get(), count, width);
+  if (type == FileType::UInt32) return narrow_to_int32<uint32_t>(raw.get(), grid, path, type);
+  if (type == FileType::Int64) return narrow_to_int32<int64_t>(raw.get(), grid, path, type);
+  if (type == FileType::UInt64) return narrow_to_int32<uint64_t>(raw.get(), grid, path, type);
+  Volume v(grid, static_cast<ScalarType>(type), std::move(raw));
   if (v.type() == ScalarType::Float32) check_finite(v.data<float>(), count, path);
   if (v.type() == ScalarType::Float64) check_finite(v.data<double>(), count, path);
   return v;
+}
+
+// Uninitialised: every byte is written by the reader before it is used, and the pages are touched only then.
+std::shared_ptr<std::byte[]> uninitialised_bytes(std::uint64_t n) {
+  std::shared_ptr<std::byte[]> p(new std::byte[static_cast<std::size_t>(n)]);
+  advise_huge_pages(p.get(), static_cast<std::size_t>(n));
+  return p;
+}
+
+}  // namespace
+
+Volume decode_voxels(ByteSource& source, FileType type, bool big_endian, const Grid& grid, const ReadOptions& options,
+                     const std::string& path) {
+  const std::uint64_t bytes = checked_byte_count(grid.size, file_type_size(type), options.max_bytes, path);
+  std::shared_ptr<std::byte[]> raw = uninitialised_bytes(bytes);
+  source.read_exact(raw.get(), bytes, "voxel data");
+  source.expect_end();
+  return finish_voxels(std::move(raw), type, big_endian, grid, path);
+}
+
+Volume inflate_voxels(InputFile& file, std::uint64_t skip, std::string_view skip_what, FileType type, bool big_endian,
+                      const Grid& grid, const ReadOptions& options, const std::string& path) {
+  const std::uint64_t bytes = checked_byte_count(grid.size, file_type_size(type), options.max_bytes, path);
+  const std::uint64_t start = file.position();
+  const std::uint64_t compressed = file.remaining();
+  check_compressed_size(compressed, skip + bytes, path);
+  // Deflate's stored blocks cost 5 bytes in 65535, gzip's header and trailer a few dozen: a file larger than that
+  // (many empty members, trailing bytes) is left to the streaming reader rather than held in memory.
+  const std::uint64_t inflated = skip + bytes;
+  const bool whole = inflated <= options.max_bytes && compressed <= inflated + inflated / 8192 + (1u << 20);
+  if (whole) {
+    std::unique_ptr<std::byte[]> in(new std::byte[static_cast<std::size_t>(compressed)]);
+    advise_huge_pages(in.get(), static_cast<std::size_t>(compressed));
+    file.read_exact(in.get(), static_cast<std::size_t>(compressed), "compressed data");
+    std::shared_ptr<std::byte[]> out = uninitialised_bytes(inflated);
+    if (gunzip_whole({in.get(), static_cast<std::size_t>(compressed)}, {out.get(), static_cast<std::size_t>(inflated)})) {
+      in.reset();
+      // The voxels stay where they were inflated unless the skip leaves them misaligned for their type.
+      if (skip % alignof(std::max_align_t) != 0) std::memmove(out.get(), out.get() + skip, static_cast<std::size_t>(bytes));
+      const std::size_t at = skip % alignof(std::max_align_t) != 0 ? 0 : static_cast<std::size_t>(skip);
+      return finish_voxels(std::shared_ptr<std::byte[]>(out, out.get() + at), type, big_endian, grid, path);
+    }
+    file.seek(start);
+  }
+  InflateStream z(file.reader(), path);
+  z.skip(skip, skip_what);
+  InflateSource source(z, path);
+  return decode_voxels(source, type, big_endian, grid, options, path);
 }
 
 // ---------------------------------------------------------------------------------------------- rescale

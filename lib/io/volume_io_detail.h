@@ -96,6 +96,15 @@ class InflateSource final : public ByteSource {
 Volume decode_voxels(ByteSource& source, FileType type, bool big_endian, const Grid& grid, const ReadOptions& options,
                      const std::string& path);
 
+// The voxels of a gzip stream that runs from `file`'s position to its end: `skip` bytes (a NIfTI header and its
+// extensions, a NRRD byte skip) and then those of `grid` as decode_voxels reads them. The file is inflated whole
+// with libdeflate straight into the volume's buffer (no copy) when its compressed size is consistent with the
+// header's (at most the size any deflate stream of that output needs); anything else, and any data libdeflate
+// refuses, goes through InflateStream, which streams in bounded memory and names the problem.
+// `skip_what` names the skipped bytes in a message about a stream that ends among them.
+Volume inflate_voxels(InputFile& file, std::uint64_t skip, std::string_view skip_what, FileType type, bool big_endian,
+                      const Grid& grid, const ReadOptions& options, const std::string& path);
+
 // Refuses before allocation a compressed payload of `compressed_bytes` that cannot hold `expected_bytes`.
 void check_compressed_size(std::uint64_t compressed_bytes, std::uint64_t expected_bytes, const std::string& path);
 

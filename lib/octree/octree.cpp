@@ -7,6 +7,7 @@
 #include <limits>
 #include <unordered_map>
 
+#include "core/parallel.h"
 #include "octree/field.h"
 
 namespace ve {
@@ -29,16 +30,25 @@ void store_range(std::vector<std::byte>& ranges, int64_t node, T lo, T hi) {
 // outside it (clamped to at most the floor) can never be inside at any allowed threshold.
 template <class T, class L>
 void compute_floors(const T* scan, const L* labels, int64_t n, std::vector<ObjectField>& objects,
-                    const std::vector<int>& lut) {
+                    const std::vector<int>& lut, int threads) {
+  // Per block of voxels, then the least of the blocks: a minimum is the same in any order.
+  constexpr int64_t kBlock = int64_t{1} << 22;
+  const auto blocks = static_cast<std::size_t>((n + kBlock - 1) / kBlock);
+  std::vector<std::vector<double>> block_lowest(blocks, std::vector<double>(objects.size(), std::numeric_limits<double>::infinity()));
+  parallel_blocks(n, kBlock, threads, [&](int64_t b, int64_t e) {
+    std::vector<double>& lowest = block_lowest[static_cast<std::size_t>(b / kBlock)];
+    for (int64_t v = b; v < e; ++v) {
+      const auto l = static_cast<std::size_t>(labels[v]);
+      if (l == 0 || l >= lut.size() || lut[l] < 0) continue;
+      const auto o = static_cast<std::size_t>(lut[l]);
+      double s = static_cast<double>(scan[v]);
+      if (objects[o].kind == FieldKind::Lifted) s += objects[o].offset;
+      lowest[o] = std::min(lowest[o], s);
+    }
+  });
   std::vector<double> lowest(objects.size(), std::numeric_limits<double>::infinity());
-  for (int64_t v = 0; v < n; ++v) {
-    const auto l = static_cast<std::size_t>(labels[v]);
-    if (l == 0 || l >= lut.size() || lut[l] < 0) continue;
-    const auto o = static_cast<std::size_t>(lut[l]);
-    double s = static_cast<double>(scan[v]);
-    if (objects[o].kind == FieldKind::Lifted) s += objects[o].offset;
-    lowest[o] = std::min(lowest[o], s);
-  }
+  for (const auto& bl : block_lowest)
+    for (std::size_t o = 0; o < objects.size(); ++o) lowest[o] = std::min(lowest[o], bl[o]);
   for (std::size_t o = 0; o < objects.size(); ++o) {
     if (objects[o].kind == FieldKind::Volume || objects[o].floor_given) continue;
     // An object absent from the labels keeps an unreachable floor: it has no surface anywhere.
@@ -46,19 +56,25 @@ void compute_floors(const T* scan, const L* labels, int64_t n, std::vector<Objec
   }
 }
 
+// Slabs of macro-cells (one mz each) in parallel: every slab writes its own organ nodes and collects its own
+// object leaves, which are then joined in slab order, so the octree is the same on any number of threads.
 template <class T, class L>
 void build_leaves(const Volume& scan, const L* labels, int n, const std::vector<ObjectField>& objects,
                   const std::vector<int>& lut, const OctreeLevel& level0, std::vector<std::byte>& organ,
-                  std::vector<std::vector<LeafRange>>& object_leaves) {
+                  std::vector<std::vector<LeafRange>>& object_leaves, int threads) {
   const T* s = scan.data<T>();
   const auto& size = scan.grid().size;
   FieldSampler<T, L> sampler(s, labels, size);
   std::vector<ObjectFieldView> views;
   for (const auto& o : objects) views.push_back(make_field_view(o));
-  std::vector<int> present;
-  std::vector<char> seen(objects.size(), 0);
   const auto& d = level0.dims;
-  for (int32_t mz = 0; mz < d[2]; ++mz)
+  std::vector<std::vector<std::vector<LeafRange>>> slab_leaves(static_cast<std::size_t>(d[2]));
+  parallel_blocks(d[2], 1, threads, [&](int64_t slab, int64_t) {
+    const auto mz = static_cast<int32_t>(slab);
+    std::vector<std::vector<LeafRange>>& leaves_of = slab_leaves[static_cast<std::size_t>(slab)];
+    leaves_of.resize(objects.size());
+    std::vector<int> present;
+    std::vector<char> seen(objects.size(), 0);
     for (int32_t my = 0; my < d[1]; ++my)
       for (int32_t mx = 0; mx < d[0]; ++mx) {
         const int64_t i0 = int64_t(mx) * n, j0 = int64_t(my) * n, k0 = int64_t(mz) * n;
@@ -105,9 +121,13 @@ void build_leaves(const Volume& scan, const L* labels, int n, const std::vector<
                 flo = std::min(flo, f);
                 fhi = std::max(fhi, f);
               }
-          object_leaves[static_cast<std::size_t>(o)].push_back({linear, flo, fhi});
+          leaves_of[static_cast<std::size_t>(o)].push_back({linear, flo, fhi});
         }
       }
+  });
+  for (auto& slab : slab_leaves)
+    for (std::size_t o = 0; o < objects.size(); ++o)
+      object_leaves[o].insert(object_leaves[o].end(), slab[o].begin(), slab[o].end());
 }
 
 template <class T>
@@ -237,7 +257,7 @@ std::vector<OctreeLevel> make_octree_levels(const Int3& cells, int n) {
 }
 
 Octree Octree::build(const Volume& scan, const Volume* labels, std::vector<ObjectField> objects, int n,
-                     OctreeBuildStats* stats) {
+                     OctreeBuildStats* stats, int threads) {
   const auto t0 = std::chrono::steady_clock::now();
   if (n < kMinMacroCell || n > kMaxMacroCell)
     throw UsageError("macro-cell size must be from 2 to 16 cells, not " + std::to_string(n));
@@ -272,8 +292,8 @@ Octree Octree::build(const Volume& scan, const Volume* labels, std::vector<Objec
   visit_scan(scan, [&](const auto* s) {
     using T = std::remove_cv_t<std::remove_pointer_t<decltype(s)>>;
     visit_labels(labels, [&](const auto* l) {
-      if (l) compute_floors(s, l, g.voxel_count(), objects, lut);
-      build_leaves<T>(scan, l, n, objects, lut, t.levels_[0], t.organ_ranges_, leaves);
+      if (l) compute_floors(s, l, g.voxel_count(), objects, lut, threads);
+      build_leaves<T>(scan, l, n, objects, lut, t.levels_[0], t.organ_ranges_, leaves, threads);
     });
     build_upper_levels<T>(t.organ_ranges_, t.levels_);
   });

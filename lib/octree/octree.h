@@ -58,8 +58,9 @@ class Octree {
 
   Octree() = default;
   // `labels` may be null (organ only). `objects` empty with labels given: every label becomes a masked object.
+  // The leaves are built on `threads` threads, with the same result as one.
   static Octree build(const Volume& scan, const Volume* labels, std::vector<ObjectField> objects, int macro_cell,
-                      OctreeBuildStats* stats = nullptr);
+                      OctreeBuildStats* stats = nullptr, int threads = 1);
 
   const Grid& grid() const { return grid_; }
   ScalarType scan_type() const { return scan_type_; }

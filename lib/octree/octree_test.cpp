@@ -250,3 +250,21 @@ TEST(Octree, SerializationRoundTripsAndRejectsDamage) {
 
 }  // namespace
 }  // namespace ve
+
+namespace ve {
+namespace {
+
+TEST(Octree, AnyThreadCountBuildsTheSameOctree) {
+  for (unsigned seed : {3u, 11u}) {
+    std::mt19937 rng(seed);
+    Case c = random_case(rng);
+    const std::string one = Octree::build(c.scan, &c.labels, c.objects, c.n, nullptr, 1).serialize();
+    for (int threads : {2, 3, 5}) {
+      const std::string many = Octree::build(c.scan, &c.labels, c.objects, c.n, nullptr, threads).serialize();
+      EXPECT_TRUE(one == many) << threads << " threads, seed " << seed;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace ve

@@ -7,8 +7,10 @@
 #include <numeric>
 #include <thread>
 
+#include "core/huge_pages.h"
 #include "core/error.h"
 #include "core/interrupt.h"
+#include "core/parallel.h"
 #include "segment/gradient.h"
 
 #include "segment/airway_waves.h"
@@ -130,7 +132,7 @@ AirwaySegmentation segment_airway(const Volume& ct, const AirwayOptions& options
   // A scan whose values reach down to air in Hounsfield units; otherwise display-windowed, air at its lowest value.
   out.hounsfield = lo <= -500;
   const AirTest detect{out.hounsfield ? -900.0 : lo + 0.01 * (hi - lo), out.hounsfield};
-  TracheaFinder finder(ct, f, detect);
+  TracheaFinder finder(ct, f, detect, options.threads);
 
   // The seed: the trachea's cross-section in one axial slice.
   std::vector<int64_t> seed;
@@ -192,13 +194,15 @@ AirwaySegmentation segment_airway(const Volume& ct, const AirwayOptions& options
   // of 1 mm. A windowed scan's air is clamped to one value and needs none.
   std::vector<float> field;
   if (out.hounsfield) {
-    field.resize(static_cast<std::size_t>(g.voxel_count()));
+    field = huge_vector<float>(static_cast<std::size_t>(g.voxel_count()));
     visit_scalars(ct, [&](const auto* data) {
-      for (std::size_t i = 0; i < field.size(); ++i) field[i] = static_cast<float>(data[i]);
+      parallel_blocks(static_cast<int64_t>(field.size()), int64_t{1} << 20, options.threads, [&](int64_t b, int64_t e) {
+        for (int64_t i = b; i < e; ++i) field[static_cast<std::size_t>(i)] = static_cast<float>(data[i]);
+      });
     });
-    gaussian_smooth(field, g.size, g.spacing, 1.0);
+    gaussian_smooth(field, g.size, g.spacing, 1.0, options.threads);
   }
-  std::vector<int32_t> order_of(static_cast<std::size_t>(g.voxel_count()), -1);
+  std::vector<int32_t> order_of = huge_vector<int32_t>(static_cast<std::size_t>(g.voxel_count()), -1);
   std::optional<Growth> chosen;
   double chosen_threshold = thresholds.front();
   auto sweep = [&](const auto* data) {
@@ -228,7 +232,7 @@ AirwaySegmentation segment_airway(const Volume& ct, const AirwayOptions& options
   std::vector<float>().swap(field);
   out.threshold = chosen_threshold;
   out.leak_stopped = out.leak_stopped || chosen->leaks > 0;
-  out.lumen.assign(static_cast<std::size_t>(g.voxel_count()), 0);
+  out.lumen = huge_vector<uint8_t>(static_cast<std::size_t>(g.voxel_count()));
   for (std::size_t i = 0; i < chosen->voxels.size(); ++i)
     if (chosen->branch[i] >= 0) out.lumen[static_cast<std::size_t>(chosen->voxels[i])] = 1;
   close_holes(out.lumen, g, f, 20.0);
@@ -266,7 +270,7 @@ AirwayTree airway_tree(const std::vector<uint8_t>& lumen, const Grid& g, const s
     for (int64_t v = 0; v < nv; ++v)
       for (int64_t u = 0; u < nu; ++u)
         if (labels[static_cast<std::size_t>(v * nu + u)] == big->root) seed.push_back(linear(g, f, u, v, k));
-    std::vector<int32_t> order_of(static_cast<std::size_t>(g.voxel_count()), -1);
+    std::vector<int32_t> order_of = huge_vector<int32_t>(static_cast<std::size_t>(g.voxel_count()), -1);
     const Growth gr = grow_tree(g, seed, [&](int64_t v) { return lumen[static_cast<std::size_t>(v)] != 0; }, AirwayOptions{},
                                 false, order_of);
     return landmarks(g, gr, [&](int64_t v) { return lumen[static_cast<std::size_t>(v)] != 0; });

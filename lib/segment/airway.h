@@ -24,6 +24,8 @@ struct AirwayOptions {
   // The sweep stops at the first threshold where more branches leak than at the one before, or where the volume
   // grows by more than this factor in one step (a leak the fronts did not catch): the threshold before it is used.
   double explosion_factor = 2.0;
+  // Threads for the per-slice and smoothing work (the result is the same for any count).
+  int threads = 1;
 };
 
 // One threshold of the sweep.

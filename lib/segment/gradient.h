@@ -24,22 +24,23 @@ GaussianKernels gaussian_kernels(double sigma_vox, int64_t max_radius = INT32_MA
 
 // Separable Gaussian smoothing in place of a float field laid out like `grid` (x fastest); sigma in mm per axis
 // is converted to voxels with the grid's own spacing, so anisotropic data are smoothed isotropically in space.
-// Borders replicate the edge value.
+// Borders replicate the edge value. On `threads` threads (slices, then blocks of slices along z), with the same
+// result as one; working memory a few slices a thread.
 void gaussian_smooth(std::vector<float>& field, const std::array<int64_t, 3>& size, const Vec3& spacing,
-                     double sigma_mm);
+                     double sigma_mm, int threads = 1);
 
 // |grad (G_sigma * I)| in value units per mm (HU/mm for CT), each axis differentiated with the derivative of a
-// Gaussian of sigma_mm and smoothed with the Gaussian along the other two. Working memory: two float volumes
-// (8 bytes a voxel) plus a few slices.
-std::vector<float> gradient_magnitude(const Volume& volume, double sigma_mm);
+// Gaussian of sigma_mm and smoothed with the Gaussian along the other two. A slice at a time on `threads` threads,
+// bit-identical to one. Working memory: the result (4 bytes a voxel) plus four slices a thread.
+std::vector<float> gradient_magnitude(const Volume& volume, double sigma_mm, int threads = 1);
 
 // The gradient quantized to 16 bits for the hierarchical queue of the watershed: level = round(g * scale), with
-// scale = 65535 / max(g). Peak working memory 10 bytes a voxel while converting, 2 bytes after.
+// scale = 65535 / max(g). Peak working memory 6 bytes a voxel while converting, 2 bytes after.
 struct QuantizedGradient {
   std::vector<uint16_t> level;
   double scale = 1.0;  // levels per (value unit / mm)
   double max_gradient = 0.0;
 };
-QuantizedGradient quantized_gradient(const Volume& volume, double sigma_mm);
+QuantizedGradient quantized_gradient(const Volume& volume, double sigma_mm, int threads = 1);
 
 }  // namespace ve

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <sstream>
 
+#include "core/huge_pages.h"
 #include "core/error.h"
 #include "io/json_util.h"
 
@@ -81,7 +82,7 @@ int64_t marker_voxel(const MarkerSet& set, std::size_t m, const Grid& grid) {
 
 PaintedMarkers paint_markers(const MarkerSet& set, const Grid& grid) {
   PaintedMarkers out;
-  out.labels.assign(static_cast<std::size_t>(grid.voxel_count()), 0);
+  out.labels = huge_vector<uint16_t>(static_cast<std::size_t>(grid.voxel_count()));
   constexpr uint16_t kConflict = 0xFFFF;  // temporary: two labels claimed it (labels stop at 65534)
   const Mat3 m = grid.index_to_world_linear();
   std::vector<uint32_t> present;

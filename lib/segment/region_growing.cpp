@@ -5,6 +5,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "core/huge_pages.h"
 #include "core/error.h"
 #include "core/interrupt.h"
 #include "segment/threshold_components.h"
@@ -49,7 +50,7 @@ GrowResult grow_impl(const T* p, const Grid& grid, const ThresholdComponents& tc
   const std::size_t n = static_cast<std::size_t>(grid.voxel_count());
   const Neighbourhood nb(grid.size, o.connectivity);
   std::vector<uint16_t>& lab = r.labels;
-  lab.assign(n, 0);
+  lab = huge_vector<uint16_t>(n);
   auto value = [&](std::size_t v) { return static_cast<double>(p[v]); };
 
   // Each voxel below the level at hand that touches an object waits in the bucket of the first level that admits

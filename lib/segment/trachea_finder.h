@@ -38,7 +38,8 @@ struct Chain {
 
 class TracheaFinder {
  public:
-  TracheaFinder(const Volume& ct, const AxialFrame& f, const AirTest& air) : ct_(ct), f_(f), air_(air) {
+  TracheaFinder(const Volume& ct, const AxialFrame& f, const AirTest& air, int threads = 1)
+      : ct_(ct), f_(f), air_(air), threads_(std::max(1, threads)) {
     const Grid& g = ct.grid();
     nu_ = g.size[static_cast<std::size_t>(f.u)];
     nv_ = g.size[static_cast<std::size_t>(f.v)];
@@ -55,9 +56,11 @@ class TracheaFinder {
     inside.resize(static_cast<std::size_t>(nu_ * nv_));
     const int64_t k = slice_from_top(f_, s);
     const Grid& g = ct_.grid();
-    for (int64_t v = 0; v < nv_; ++v)
-      for (int64_t u = 0; u < nu_; ++u)
-        inside[static_cast<std::size_t>(v * nu_ + u)] = air_(ct_.value(linear(g, f_, u, v, k)));
+    visit_scalars(ct_, [&](const auto* p) {
+      for (int64_t v = 0; v < nv_; ++v)
+        for (int64_t u = 0; u < nu_; ++u)
+          inside[static_cast<std::size_t>(v * nu_ + u)] = air_(static_cast<double>(p[linear(g, f_, u, v, k)]));
+    });
   }
 
   std::vector<Candidate> candidates_of(int64_t s, std::vector<uint8_t>& inside, std::vector<int32_t>& labels,
@@ -105,7 +108,7 @@ class TracheaFinder {
   std::vector<Candidate> all_candidates() const {
     const int64_t n = f_.slices;
     std::vector<std::vector<Candidate>> per(static_cast<std::size_t>(n));
-    const unsigned threads = std::max(1u, std::min(2u, std::thread::hardware_concurrency()));
+    const auto threads = static_cast<unsigned>(threads_);
     auto work = [&](unsigned t) {
       std::vector<uint8_t> inside;
       std::vector<int32_t> labels;
@@ -134,6 +137,7 @@ class TracheaFinder {
   const Volume& ct_;
   AxialFrame f_;
   AirTest air_;
+  int threads_ = 1;
   int64_t nu_ = 0, nv_ = 0;
   double su_ = 1, sv_ = 1;
   bool lr_is_u_ = true;

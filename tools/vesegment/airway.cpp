@@ -8,6 +8,7 @@ namespace {
 
 struct AirwayArgs {
   std::string input, output, report, seed, coordinates = "world";
+  int threads = 0;
 };
 
 json point_json(const std::optional<ve::Vec3>& p) {
@@ -18,6 +19,7 @@ void run_airway(const AirwayArgs& a) {
   ve::RunClock clock;
   check_outputs({a.output, a.report}, {a.input});
   ve::AirwayOptions o;
+  o.threads = ve::resolve_threads(a.threads);
   std::optional<ve::Vec3> seed;
   if (!a.seed.empty()) {
     const auto v = parse_triple(a.seed, "--seed");
@@ -77,6 +79,7 @@ std::function<void()> add_airway_commands(CLI::App& app) {
       ->capture_default_str();
   aw->add_option("--report", a->report,
                  "JSON: threshold, volume, trachea top, carina, main bronchi, branch ends (world LPS mm), leaks");
+  add_threads_option(aw, a->threads);
   return [=] {
     if (aw->parsed()) run_airway(*a);
   };

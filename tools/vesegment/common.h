@@ -17,6 +17,7 @@
 #include "segment/boundary_refinement.h"
 #include "io/atomic_file.h"
 #include "core/error.h"
+#include "core/parallel.h"
 #include "segment/gradient.h"
 #include "segment/label_merge.h"
 #include "segment/markers.h"
@@ -41,6 +42,13 @@ using nlohmann::json;
 // Every floating-point option refuses NaN and infinity, which CLI11 lets through.
 inline CLI::Option* number(CLI::App* sub, const char* name, double& value, const char* help) {
   return sub->add_option(name, value, help)->check(ve::finite_number());
+}
+
+// --threads: the result is the same for any count; only the time changes.
+inline CLI::Option* add_threads_option(CLI::App* sub, int& threads) {
+  return sub->add_option("--threads", threads, "threads (0: all cores); the result does not depend on it")
+      ->check(CLI::Range(0, 256))
+      ->capture_default_str();
 }
 
 inline std::vector<double> parse_triple(const std::string& text, const char* what) {
