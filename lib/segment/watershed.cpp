@@ -57,20 +57,6 @@ void watershed_from_markers(const std::vector<uint16_t>& gradient, const Grid& g
   watershed_from_markers(std::vector<uint16_t>(gradient), grid, labels, connectivity);
 }
 
-namespace {
-
-// A voxel as the flood from markers sees it: its place in its level's FIFO, its gradient and its label, in one
-// 8-byte word. A pop reads its voxel's label and successor, and a neighbour's test, claim and enqueueing touch one
-// cache line, not three (queue, gradient, labels): the flood's order follows the gradient's levels, not the memory,
-// so on a scan far larger than the cache nearly every such touch is a miss.
-struct FloodCell {
-  uint32_t next;
-  uint16_t gradient;
-  uint16_t label;
-};
-
-}  // namespace
-
 void watershed_from_markers(std::vector<uint16_t>&& gradient, const Grid& grid, std::vector<uint16_t>& labels,
                             int connectivity) {
   const std::size_t n = static_cast<std::size_t>(grid.voxel_count());
@@ -79,59 +65,60 @@ void watershed_from_markers(std::vector<uint16_t>&& gradient, const Grid& grid, 
     throw InputError("", "volume too large for the watershed (more than 4294967292 voxels)");
   const Neighbourhood nb(grid.size, connectivity);
   constexpr uint32_t kNone = HierarchicalQueue::kNone;
-  // The inputs go once packed, so the peak stays at 8 bytes a voxel, plus the labels made again at the end.
-  std::vector<FloodCell> cell = huge_vector<FloodCell>(n);
-  for (std::size_t v = 0; v < n; ++v) cell[v] = {kNone, gradient[v], labels[v]};
+  // A voxel's label and gradient in one word: testing and claiming a neighbour touches one cache line, not two.
+  // The flood's order follows the gradient's levels, not the memory, so on a scan far larger than the cache nearly
+  // every touch is a miss. The inputs go once packed: 8 bytes a voxel with the queue's links, at most 10 while
+  // packing, and the labels come back in place of the links.
+  std::vector<uint32_t> cell = huge_vector<uint32_t>(n);
+  for (std::size_t v = 0; v < n; ++v) cell[v] = static_cast<uint32_t>(labels[v]) << 16 | gradient[v];
   std::vector<uint16_t>().swap(gradient);
   std::vector<uint16_t>().swap(labels);
-  // Meyer's hierarchical queue (as HierarchicalQueue): a FIFO per level, served lowest first; a push below the
-  // level being served goes to that level. The same pushes and pops in the same order, so the same labels.
+  // Meyer's hierarchical queue (as HierarchicalQueue, inlined): a FIFO per level linked through `next`, served
+  // lowest first; a push below the level being served goes to that level. The same pushes and pops in the same
+  // order, so the same labels.
+  std::vector<uint32_t> next = huge_vector<uint32_t>(n, kNone);
   std::vector<uint32_t> head(65536, kNone), tail(65536, kNone);
   uint32_t current = 0;
-  const auto push = [&](uint32_t v, uint16_t level) {
-    const uint32_t l = std::max<uint32_t>(level, current);
-    cell[v].next = kNone;
+  const auto push = [&](uint32_t v, uint32_t level) {
+    const uint32_t l = std::max(level, current);
+    next[v] = kNone;
     if (tail[l] == kNone)
       head[l] = v;
     else
-      cell[tail[l]].next = v;
+      next[tail[l]] = v;
     tail[l] = v;
   };
   // Imposing the markers as the only minima (level 0) makes the flood compute, for every voxel, the lowest pass
   // height over all paths from any marker, whatever the gradient under the markers themselves.
   for (std::size_t v = 0; v < n; ++v)
-    if (cell[v].label != 0) push(static_cast<uint32_t>(v), 0);
-  const int64_t nx = grid.size[0], nxy = grid.size[0] * grid.size[1];
+    if (cell[v] > 0xFFFFu) push(static_cast<uint32_t>(v), 0);
   std::size_t served = 0;
   for (;;) {
     while (current < 65536 && head[current] == kNone) ++current;
     if (current >= 65536) break;
     const uint32_t v = head[current];
-    const uint32_t after = cell[v].next;
+    const uint32_t after = next[v];
     head[current] = after;
-    if (after == kNone) tail[current] = kNone;
-    else {
-      // The next voxel to be served, and its neighbours along y and z, are fetched while this one is served.
-      const FloodCell* u = cell.data() + after;
-      __builtin_prefetch(u);
-      if (static_cast<int64_t>(after) >= nxy) __builtin_prefetch(u - nxy);
-      if (static_cast<int64_t>(after) + nxy < static_cast<int64_t>(n)) __builtin_prefetch(u + nxy);
-      if (static_cast<int64_t>(after) >= nx) __builtin_prefetch(u - nx);
-      if (static_cast<int64_t>(after) + nx < static_cast<int64_t>(n)) __builtin_prefetch(u + nx);
+    if (after == kNone) {
+      tail[current] = kNone;
+    } else {
+      // The next voxel to be served is fetched while this one is.
+      __builtin_prefetch(&cell[after]);
+      __builtin_prefetch(&next[after]);
     }
     if ((++served & 0xFFFFF) == 0) check_interrupted();
-    const uint16_t a = cell[v].label;
-    const auto cur = static_cast<uint16_t>(current);
+    const uint32_t a = cell[v] & 0xFFFF0000u;
     nb.for_each(v, [&](int64_t w) {
-      FloodCell& c = cell[static_cast<std::size_t>(w)];
-      if (c.label == 0) {
-        c.label = a;
-        push(static_cast<uint32_t>(w), std::max(c.gradient, cur));
+      uint32_t& c = cell[static_cast<std::size_t>(w)];
+      if (c <= 0xFFFFu) {  // unlabelled: c is its gradient
+        c |= a;
+        push(static_cast<uint32_t>(w), std::max(c & 0xFFFFu, current));
       }
     });
   }
+  std::vector<uint32_t>().swap(next);
   labels = huge_vector<uint16_t>(n);
-  for (std::size_t i = 0; i < n; ++i) labels[i] = cell[i].label;
+  for (std::size_t i = 0; i < n; ++i) labels[i] = static_cast<uint16_t>(cell[i] >> 16);
 }
 
 namespace {
