@@ -30,7 +30,8 @@ struct GrowArgs {
 // the scan for all labels (a pass a label cost more than the growing itself on a clinical-size scan).
 std::vector<std::pair<double, double>> value_percentiles(const ve::Volume& ct, const std::vector<uint16_t>& labels,
                                                          uint32_t top_label) {
-  const auto [lo, hi] = ct.value_range();
+  const auto range = ct.value_range();
+  const double lo = range.first, hi = range.second;  // not a structured binding: clang 14 cannot capture one
   constexpr int kBins = 4096;
   const double width = hi > lo ? (hi - lo) / kBins : 1.0;
   std::vector<std::vector<int64_t>> hist(top_label + 1, std::vector<int64_t>(kBins, 0));
