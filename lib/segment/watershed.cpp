@@ -1,6 +1,7 @@
 #include "segment/watershed.h"
 
 #include <algorithm>
+#include <deque>
 #include <numeric>
 
 #include "core/huge_pages.h"
@@ -57,6 +58,95 @@ void watershed_from_markers(const std::vector<uint16_t>& gradient, const Grid& g
   watershed_from_markers(std::vector<uint16_t>(gradient), grid, labels, connectivity);
 }
 
+namespace {
+
+// Meyer's hierarchical queue for the flood from markers: one FIFO per level, served lowest first, a push below the
+// level being served going to that level, exactly as HierarchicalQueue. Each FIFO is a list of small chunks of voxel
+// indices instead of links through a per-voxel array, so a pop reads the next index from memory it has just read,
+// a push appends where the last one of that level went, and the voxels to be served next are known ahead: their
+// cells can be fetched while the current one is served. Chunks come from one pool (a deque: it grows without
+// moving) and are recycled as levels drain. A level holding anything keeps at most one partly used chunk, so the
+// chunk size follows the volume: at most a byte a voxel is lost to them, with all 65536 levels in use.
+class ChunkedLevelQueue {
+ public:
+  explicit ChunkedLevelQueue(std::size_t voxels)
+      : chunk_(static_cast<uint32_t>(std::clamp<std::size_t>(voxels / (65536 * 4), 4, 256))) {}
+
+  void push(uint32_t v, uint32_t level) {
+    Level& q = levels_[std::max(level, current_)];
+    if (q.tail == kNone || q.write == chunk_) {
+      const uint32_t c = new_chunk();
+      if (q.tail == kNone) {
+        q.head = c;
+        q.read = 0;
+      } else {
+        next_[q.tail] = c;
+      }
+      q.tail = c;
+      q.write = 0;
+    }
+    at(q.tail, q.write++) = v;
+  }
+
+  // The next voxel, or false when every level is empty.
+  bool pop(uint32_t& v) {
+    while (current_ < levels_.size() && levels_[current_].head == kNone) ++current_;
+    if (current_ >= levels_.size()) return false;
+    Level& q = levels_[current_];
+    v = at(q.head, q.read++);
+    if (q.head == q.tail && q.read == q.write) {
+      free_.push_back(q.head);
+      q = Level{};
+    } else if (q.read == chunk_) {
+      const uint32_t c = q.head;
+      q.head = next_[c];
+      q.read = 0;
+      free_.push_back(c);
+    }
+    return true;
+  }
+
+  uint32_t current() const { return current_; }
+
+  // The voxel `ahead` places after the next one at the current level, when it is in the same chunk (else kNone).
+  uint32_t peek(uint32_t ahead) const {
+    if (current_ >= levels_.size()) return kNone;
+    const Level& q = levels_[current_];
+    if (q.head == kNone) return kNone;
+    const uint32_t i = q.read + ahead;
+    return i < (q.head == q.tail ? q.write : chunk_) ? pool_[static_cast<std::size_t>(q.head) * chunk_ + i] : kNone;
+  }
+
+ private:
+  static constexpr uint32_t kNone = 0xFFFFFFFFu;
+  struct Level {
+    uint32_t head = kNone, tail = kNone;  // chunks
+    uint32_t read = 0, write = 0;         // in the head and tail chunks
+  };
+
+  uint32_t& at(uint32_t c, uint32_t i) { return pool_[static_cast<std::size_t>(c) * chunk_ + i]; }
+  uint32_t new_chunk() {
+    if (!free_.empty()) {
+      const uint32_t c = free_.back();
+      free_.pop_back();
+      next_[c] = kNone;
+      return c;
+    }
+    pool_.resize(pool_.size() + chunk_);
+    next_.push_back(kNone);
+    return static_cast<uint32_t>(next_.size() - 1);
+  }
+
+  uint32_t chunk_;
+  std::vector<Level> levels_ = std::vector<Level>(65536);
+  std::deque<uint32_t> pool_;
+  std::vector<uint32_t> next_;  // per chunk
+  std::vector<uint32_t> free_;
+  uint32_t current_ = 0;
+};
+
+}  // namespace
+
 void watershed_from_markers(std::vector<uint16_t>&& gradient, const Grid& grid, std::vector<uint16_t>& labels,
                             int connectivity) {
   const std::size_t n = static_cast<std::size_t>(grid.voxel_count());
@@ -64,59 +154,45 @@ void watershed_from_markers(std::vector<uint16_t>&& gradient, const Grid& grid, 
   if (n >= HierarchicalQueue::kFresh)
     throw InputError("", "volume too large for the watershed (more than 4294967292 voxels)");
   const Neighbourhood nb(grid.size, connectivity);
-  constexpr uint32_t kNone = HierarchicalQueue::kNone;
   // A voxel's label and gradient in one word: testing and claiming a neighbour touches one cache line, not two.
   // The flood's order follows the gradient's levels, not the memory, so on a scan far larger than the cache nearly
-  // every touch is a miss. The inputs go once packed: 8 bytes a voxel with the queue's links, at most 10 while
-  // packing, and the labels come back in place of the links.
+  // every touch is a miss. The inputs go once packed (10 bytes a voxel while packing); then 4 bytes a voxel and the
+  // queue, which holds each voxel once, 4 bytes, while it waits.
   std::vector<uint32_t> cell = huge_vector<uint32_t>(n);
   for (std::size_t v = 0; v < n; ++v) cell[v] = static_cast<uint32_t>(labels[v]) << 16 | gradient[v];
   std::vector<uint16_t>().swap(gradient);
   std::vector<uint16_t>().swap(labels);
-  // Meyer's hierarchical queue (as HierarchicalQueue, inlined): a FIFO per level linked through `next`, served
-  // lowest first; a push below the level being served goes to that level. The same pushes and pops in the same
-  // order, so the same labels.
-  std::vector<uint32_t> next = huge_vector<uint32_t>(n, kNone);
-  std::vector<uint32_t> head(65536, kNone), tail(65536, kNone);
-  uint32_t current = 0;
-  const auto push = [&](uint32_t v, uint32_t level) {
-    const uint32_t l = std::max(level, current);
-    next[v] = kNone;
-    if (tail[l] == kNone)
-      head[l] = v;
-    else
-      next[tail[l]] = v;
-    tail[l] = v;
-  };
+  ChunkedLevelQueue q(n);
   // Imposing the markers as the only minima (level 0) makes the flood compute, for every voxel, the lowest pass
   // height over all paths from any marker, whatever the gradient under the markers themselves.
   for (std::size_t v = 0; v < n; ++v)
-    if (cell[v] > 0xFFFFu) push(static_cast<uint32_t>(v), 0);
+    if (cell[v] > 0xFFFFu) q.push(static_cast<uint32_t>(v), 0);
+  const auto nx = static_cast<uint32_t>(grid.size[0]), nxy = static_cast<uint32_t>(grid.size[0] * grid.size[1]);
+  const auto total = static_cast<uint32_t>(n);
+  // How far ahead the cells of the voxels to be served are fetched: enough to cover a miss's latency.
+  constexpr uint32_t kAhead = 8;
   std::size_t served = 0;
-  for (;;) {
-    while (current < 65536 && head[current] == kNone) ++current;
-    if (current >= 65536) break;
-    const uint32_t v = head[current];
-    const uint32_t after = next[v];
-    head[current] = after;
-    if (after == kNone) {
-      tail[current] = kNone;
-    } else {
-      // The next voxel to be served is fetched while this one is.
-      __builtin_prefetch(&cell[after]);
-      __builtin_prefetch(&next[after]);
-    }
+  uint32_t v;
+  while (q.pop(v)) {
     if ((++served & 0xFFFFF) == 0) check_interrupted();
+    if (const uint32_t u = q.peek(kAhead); u != 0xFFFFFFFFu) {
+      const uint32_t* c = cell.data() + u;
+      __builtin_prefetch(c);
+      if (u >= nx) __builtin_prefetch(c - nx);
+      if (u + nx < total) __builtin_prefetch(c + nx);
+      if (u >= nxy) __builtin_prefetch(c - nxy);
+      if (u + nxy < total) __builtin_prefetch(c + nxy);
+    }
     const uint32_t a = cell[v] & 0xFFFF0000u;
+    const uint32_t cur = q.current();
     nb.for_each(v, [&](int64_t w) {
       uint32_t& c = cell[static_cast<std::size_t>(w)];
       if (c <= 0xFFFFu) {  // unlabelled: c is its gradient
         c |= a;
-        push(static_cast<uint32_t>(w), std::max(c & 0xFFFFu, current));
+        q.push(static_cast<uint32_t>(w), std::max(c & 0xFFFFu, cur));
       }
     });
   }
-  std::vector<uint32_t>().swap(next);
   labels = huge_vector<uint16_t>(n);
   for (std::size_t i = 0; i < n; ++i) labels[i] = static_cast<uint16_t>(cell[i] >> 16);
 }

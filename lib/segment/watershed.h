@@ -74,8 +74,9 @@ class HierarchicalQueue {
 // a marker labelled. Markers are imposed as the only minima (pushed at level 0); an unlabelled voxel takes the
 // label of the first neighbour served before it, at priority max(its gradient, the level being served): the
 // minimax ("lowest pass") path cost from the markers, ties resolved first in, first out. No watershed lines.
-// Working memory: 8 bytes a voxel (label and gradient packed in one word, and the queue's link), at most 10 while
-// the inputs are packed, plus a copy of the gradient unless it is handed over.
+// Working memory: label and gradient packed in one word (4 bytes a voxel) and the queue (4 bytes a voxel waiting in
+// it, plus at most one byte a voxel of partly used chunks), 10 while the inputs are packed, plus a copy of the
+// gradient unless it is handed over.
 void watershed_from_markers(const std::vector<uint16_t>& gradient, const Grid& grid, std::vector<uint16_t>& labels,
                             int connectivity = 6);
 void watershed_from_markers(std::vector<uint16_t>&& gradient, const Grid& grid, std::vector<uint16_t>& labels,
