@@ -8,6 +8,7 @@
 #include "core/huge_pages.h"
 #include "core/error.h"
 #include "core/interrupt.h"
+#include "core/parallel.h"
 #include "segment/threshold_components.h"
 #include "segment/watershed.h"
 
@@ -232,18 +233,33 @@ GrowResult grow_impl(const T* p, const Grid& grid, const ThresholdComponents& tc
   }
 
   // Final labels by final size, largest first (ties by provisional id, i.e. by start size).
+  // Counted per block of voxels on o.threads threads, then summed: exact in any order.
+  constexpr int64_t kBlock = int64_t{1} << 22;
+  const auto nblocks = static_cast<std::size_t>((static_cast<int64_t>(n) + kBlock - 1) / kBlock);
+  std::vector<std::vector<int64_t>> block_size(nblocks, std::vector<int64_t>(m + 1, 0));
+  std::vector<int64_t> block_contested(nblocks, 0);
+  parallel_blocks(static_cast<int64_t>(n), kBlock, o.threads, [&](int64_t b, int64_t e) {
+    const auto at = static_cast<std::size_t>(b / kBlock);
+    for (int64_t v = b; v < e; ++v) {
+      uint16_t& l = lab[static_cast<std::size_t>(v)];
+      if (l == kContested) ++block_contested[at];
+      if (l > kMaxObjects) l = 0;
+      ++block_size[at][l];
+    }
+  });
   std::vector<int64_t> size(m + 1, 0);
-  for (auto& l : lab) {
-    if (l == kContested) ++r.contested_voxels;
-    if (l > kMaxObjects) l = 0;
-    ++size[l];
+  for (std::size_t b = 0; b < nblocks; ++b) {
+    r.contested_voxels += block_contested[b];
+    for (std::size_t l = 0; l <= m; ++l) size[l] += block_size[b][l];
   }
   std::vector<uint16_t> order(m);
   for (std::size_t i = 0; i < m; ++i) order[i] = static_cast<uint16_t>(i + 1);
   std::stable_sort(order.begin(), order.end(), [&](uint16_t a, uint16_t b) { return size[a] > size[b]; });
   std::vector<uint16_t> final_id(m + 1, 0);
   for (std::size_t i = 0; i < m; ++i) final_id[order[i]] = static_cast<uint16_t>(i + 1);
-  for (auto& l : lab) l = final_id[l];
+  parallel_blocks(static_cast<int64_t>(n), kBlock, o.threads, [&](int64_t b, int64_t e) {
+    for (int64_t v = b; v < e; ++v) lab[static_cast<std::size_t>(v)] = final_id[lab[static_cast<std::size_t>(v)]];
+  });
 
   r.objects.resize(m);
   for (std::size_t i = 0; i < m; ++i) {

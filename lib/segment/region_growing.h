@@ -17,7 +17,7 @@ struct GrowOptions {
   int64_t min_voxels = 1;            // and of those only the ones with at least this many voxels
   std::vector<int64_t> seeds;        // linear indices: keep the objects containing them instead
   int connectivity = 6;
-  int threads = 1;  // for the start components and the bookkeeping passes; the result does not depend on it
+  int threads = 1;  // for the final passes over the volume (the lock-step growing is serial); no effect on the result
 };
 
 struct GrowContact {
