@@ -8,23 +8,17 @@
 #include <unordered_set>
 
 #include "segment/distance_transform.h"
+#include "core/vec3_ops.h"
 
 namespace ve {
 
 namespace {
 
+using namespace vec3;
+
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr uint8_t kBackground = 0, kLumen = 1, kWall = 2;
 
-Vec3 add(const Vec3& a, const Vec3& b) { return {a[0] + b[0], a[1] + b[1], a[2] + b[2]}; }
-Vec3 sub(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
-Vec3 scale(const Vec3& a, double s) { return {a[0] * s, a[1] * s, a[2] * s}; }
-double dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-double norm(const Vec3& a) { return std::sqrt(dot(a, a)); }
-Vec3 cross(const Vec3& a, const Vec3& b) {
-  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
-}
-Vec3 unit(const Vec3& a) { return scale(a, 1.0 / norm(a)); }
 
 // Two unit vectors spanning the plane normal to n.
 std::pair<Vec3, Vec3> plane_basis(const Vec3& n) {

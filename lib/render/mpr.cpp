@@ -8,15 +8,13 @@
 
 #include "core/error.h"
 #include "octree/field.h"
+#include "core/vec3_ops.h"
 
 namespace ve {
 
 namespace {
 
-Vec3 add(const Vec3& a, const Vec3& b) { return {a[0] + b[0], a[1] + b[1], a[2] + b[2]}; }
-Vec3 sub(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
-Vec3 scale(const Vec3& a, double s) { return {a[0] * s, a[1] * s, a[2] * s}; }
-double dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+using namespace vec3;
 
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 
