@@ -32,14 +32,16 @@ const Vec3 kCarina{-71.658 + 1.5 * 44, -255.658 + 1.5 * 74, 540.2 + 1.5 * 119.5}
 
 double distance(const Vec3& a, const Vec3& b) { return std::hypot(a[0] - b[0], a[1] - b[1], a[2] - b[2]); }
 
-// The distance from p to the polyline through `eyes`.
-double to_polyline(const Vec3& p, const std::vector<ve::CameraFrame>& eyes) {
+// The distance from p to the polyline through `eyes`; with `before_start`, the first step continued backwards too,
+// for a path that starts earlier on the same line.
+double to_polyline(const Vec3& p, const std::vector<ve::CameraFrame>& eyes, bool before_start = false) {
   double best = 1e300;
   for (std::size_t i = 0; i + 1 < eyes.size(); ++i) {
     const Vec3 &a = eyes[i].eye, &b = eyes[i + 1].eye;
     const Vec3 ab{b[0] - a[0], b[1] - a[1], b[2] - a[2]}, ap{p[0] - a[0], p[1] - a[1], p[2] - a[2]};
     const double l2 = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
-    const double t = l2 > 0 ? std::clamp((ap[0] * ab[0] + ap[1] * ab[1] + ap[2] * ab[2]) / l2, 0.0, 1.0) : 0.0;
+    const double lowest = before_start && i == 0 ? -1e300 : 0.0;
+    const double t = l2 > 0 ? std::clamp((ap[0] * ab[0] + ap[1] * ab[1] + ap[2] * ab[2]) / l2, lowest, 1.0) : 0.0;
     best = std::min(best, distance(p, {a[0] + t * ab[0], a[1] + t * ab[1], a[2] + t * ab[2]}));
   }
   return best;
@@ -206,14 +208,15 @@ TEST_F(AirwayPath, OtherAxisOrdersAnObliqueGridAndADicomSeriesGiveTheSamePath) {
   for (const auto& [tag, scan] : variants) {
     const auto frames = fly(scan, "left", tag);
     ASSERT_EQ(frames.size(), reference.size()) << tag;
+    // The same voxels in another order and format: the same path, frame by frame. The turned grid holds other
+    // voxels, trilinear resamples of the scan 1.5 mm apart, and its top slice is tilted, so its trachea may start a
+    // little higher up the same line (1.0 mm on chest-cta): every eye within 1 mm of the reference's line continued
+    // upwards. Measured on 2026-12-24: 0.76 mm at worst, near the carina (1.71 mm while the carina was a voxel and
+    // the path was pinned to it).
     double worst = 0;
-    for (const auto& f : frames) worst = std::max(worst, to_polyline(f.eye, reference));
-    // The same voxels in another order and format: the same path. The turned grid holds other voxels, trilinear
-    // resamples of the scan (1.5 mm apart): there the path agrees to about a voxel (1.71 mm measured, 2026-12-20),
-    // not the 1 mm asked for.
-    const double tolerance = tag == "oblique" ? 2.0 : 1.0;
-    EXPECT_LT(worst, tolerance) << tag;
-    EXPECT_LT(distance(frames.back().eye, reference.back().eye), tolerance) << tag;
+    for (const auto& f : frames) worst = std::max(worst, to_polyline(f.eye, reference, tag == "oblique"));
+    EXPECT_LT(worst, 1.0) << tag;
+    EXPECT_LT(distance(frames.back().eye, reference.back().eye), 1.0) << tag;
     if (tag != "oblique") {
       EXPECT_LT(distance(frames.front().eye, reference.front().eye), 1.0) << tag;
     }

@@ -59,13 +59,10 @@ std::vector<ve::Vec3> airway_points(const std::string& file, const std::string& 
   // Into a main bronchus, the path runs down the trachea's centre to the carina first and turns there, as a
   // bronchoscope does, rather than cutting the corner towards the bronchus.
   const bool via_carina = (to == "left" || to == "right") && tree.carina;
-  ve::Centerline line = ve::lumen_centerline(lumen, g, top, via_carina ? g.world_to_index(*tree.carina) : target, co, file);
-  if (via_carina) {
-    const ve::Centerline leg = ve::lumen_centerline(lumen, g, g.world_to_index(*tree.carina), target, co, file);
-    line.keyframes.insert(line.keyframes.end(), leg.keyframes.begin() + 1, leg.keyframes.end());
-    line.voxel_path.insert(line.voxel_path.end(), leg.voxel_path.begin() + 1, leg.voxel_path.end());
-    line.min_wall_mm = std::min(line.min_wall_mm, leg.min_wall_mm);
-  }
+  std::vector<ve::Vec3> points{top};
+  if (via_carina) points.push_back(g.world_to_index(*tree.carina));
+  points.push_back(target);
+  const ve::Centerline line = ve::lumen_centerline_via(lumen, g, points, co, file);
   std::printf("vepath: airway of %lld voxels; from the trachea's top (%.1f, %.1f, %.1f) to %s, through %zu voxels, at "
               "least %.2f mm from the wall\n",
               static_cast<long long>(line.lumen_voxels), tree.trachea_top[0], tree.trachea_top[1], tree.trachea_top[2],

@@ -407,6 +407,68 @@ TEST(Centerline, RefusesPointsOutsideTheLumenOrUnreachable) {
   EXPECT_EQ(message({1, 2, 4}, {18, 2, 4}), "");
 }
 
+// A way point 2 voxels off the bend's centre line: the voxel path visits it, and the smoothed path is drawn back to
+// it by the pull: not at all (then it keeps to the centre), half way, or through it.
+TEST(Centerline, WayPointsSteerThePathByTheirPull) {
+  const BentTube tube;
+  const auto m = tube.mask();
+  const double a = M_PI / 4;  // half way round the quarter circle, 2 voxels outwards
+  const Vec3 via{tube.cx + (tube.R + 2) * std::cos(a), tube.j0, tube.ck + (tube.R + 2) * std::sin(a)};
+  const Vec3 via_world = tube.grid.index_to_world(via);
+  auto gap_to_via = [&](double pull, double* worst_off_centre) {
+    ve::CenterlineOptions o;
+    o.way_point_pull = pull;
+    const auto line = ve::lumen_centerline_via(m, tube.grid, {tube.start(), via, tube.end()}, o, "bent.nrrd");
+    bool visited = false;
+    for (const auto& w : line.voxel_path) visited |= norm(sub(w, tube.grid.index_to_world({std::round(via[0]), std::round(via[1]), std::round(via[2])}))) < 1e-9;
+    EXPECT_TRUE(visited) << pull;
+    double gap = 1e300;
+    *worst_off_centre = 0;
+    for (std::size_t i = 0; i + 1 < line.keyframes.size(); ++i) {
+      const Vec3 &p = line.keyframes[i], &q = line.keyframes[i + 1];
+      const Vec3 pq = sub(q, p);
+      const double t = std::clamp(dot(sub(via_world, p), pq) / dot(pq, pq), 0.0, 1.0);
+      gap = std::min(gap, norm(sub(via_world, {p[0] + t * pq[0], p[1] + t * pq[1], p[2] + t * pq[2]})));
+      *worst_off_centre = std::max(*worst_off_centre, tube.distance(tube.grid.world_to_index(p)));
+    }
+    EXPECT_LT(norm(sub(line.keyframes.front(), tube.grid.index_to_world(tube.start()))), 1e-9);
+    EXPECT_LT(norm(sub(line.keyframes.back(), tube.grid.index_to_world(tube.end()))), 1e-9);
+    return gap;
+  };
+  double off_free = 0, off_half = 0, off_pinned = 0;
+  const double free = gap_to_via(0, &off_free), half = gap_to_via(0.5, &off_half), pinned = gap_to_via(1, &off_pinned);
+  std::printf("way point: gap %.3f / %.3f / %.3f voxels at pull 0 / 0.5 / 1; worst off the centre %.3f / %.3f / %.3f\n",
+              free, half, pinned, off_free, off_half, off_pinned);
+  EXPECT_GT(free, 1.5);       // the smoothing keeps to the centre, 2 voxels from the way point
+  EXPECT_LT(off_free, 0.5);
+  EXPECT_NEAR(half, 0.5 * free, 0.25 * free);
+  EXPECT_LT(pinned, 0.25);  // the dense curve passes through it; the keyframes' chords, a sigma apart, nearly
+}
+
+TEST(Centerline, WayPointsOutsideTheLumenOrUnreachableAreNamed) {
+  ve::Grid g;
+  g.size = {20, 9, 9};
+  std::vector<uint8_t> m(static_cast<std::size_t>(g.voxel_count()));
+  for (int64_t i = 0; i < 20; ++i)
+    for (int64_t k = 3; k <= 5; ++k) {
+      m[static_cast<std::size_t>(g.linear_index(i, 2, k))] = 1;
+      m[static_cast<std::size_t>(g.linear_index(i, 6, k))] = 1;
+    }
+  auto message = [&](const Vec3& via) {
+    try {
+      ve::lumen_centerline_via(m, g, {{1, 2, 4}, via, {18, 2, 4}}, {}, "bars.nrrd");
+    } catch (const ve::InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_NE(message({9, 4, 4}).find("bars.nrrd: the way point"), std::string::npos) << message({9, 4, 4});
+  EXPECT_NE(message({9, 4, 4}).find("lies outside the lumen"), std::string::npos);
+  EXPECT_NE(message({9, 6, 4}).find("the way point"), std::string::npos);
+  EXPECT_NE(message({9, 6, 4}).find("is not connected to the start point"), std::string::npos) << message({9, 6, 4});
+  EXPECT_EQ(message({9, 2, 4}), "");
+}
+
 TEST(Centerline, FloodFillIsSixConnected) {
   ve::Grid g;
   g.size = {4, 4, 1};

@@ -149,7 +149,16 @@ std::optional<int64_t> nearest_voxel(const Grid& g, const Vec3& index) {
   int64_t ijk[3];
   for (int a = 0; a < 3; ++a) {
     if (!std::isfinite(index[a])) return std::nullopt;
-    const double r = std::round(index[a]);
+    double r = std::round(index[a]);
+    // Half-way between two voxels (a centroid of a symmetric front), take the one lower in world coordinates along
+    // the axis's main world direction, not the one with the larger index: flipping or reordering the grid's axes
+    // then picks the same voxel.
+    if (std::abs(index[a] - std::floor(index[a]) - 0.5) < 1e-9) {
+      int main = 0;
+      for (int w = 1; w < 3; ++w)
+        if (std::abs(g.direction[static_cast<std::size_t>(3 * w + a)]) > std::abs(g.direction[static_cast<std::size_t>(3 * main + a)])) main = w;
+      r = g.direction[static_cast<std::size_t>(3 * main + a)] > 0 ? std::floor(index[a]) : std::ceil(index[a]);
+    }
     if (r < 0 || r > static_cast<double>(g.size[a] - 1)) return std::nullopt;
     ijk[a] = static_cast<int64_t>(r);
   }
@@ -327,16 +336,26 @@ std::vector<Vec3> smooth_polyline(const std::vector<Vec3>& points, double sigma_
 
 Centerline lumen_centerline(const std::vector<uint8_t>& lumen, const Grid& g, const Vec3& from_index,
                             const Vec3& to_index, const CenterlineOptions& options, const std::string& file) {
+  return lumen_centerline_via(lumen, g, {from_index, to_index}, options, file);
+}
+
+Centerline lumen_centerline_via(const std::vector<uint8_t>& lumen, const Grid& g, const std::vector<Vec3>& points_index,
+                                const CenterlineOptions& options, const std::string& file) {
   if (static_cast<int64_t>(lumen.size()) != g.voxel_count())
     throw std::invalid_argument("lumen_centerline: mask size does not match the grid");
-  const auto from = nearest_voxel(g, from_index), to = nearest_voxel(g, to_index);
+  if (points_index.size() < 2) throw std::invalid_argument("lumen_centerline: fewer than two points");
   const std::string extent = " lies outside the volume (" + g.describe() + ")";
-  if (!from) throw InputError(file, "the start point " + describe_point(g, from_index) + extent);
-  if (!to) throw InputError(file, "the end point " + describe_point(g, to_index) + extent);
-  if (!lumen[static_cast<std::size_t>(*from)])
-    throw InputError(file, "the start point " + describe_point(g, from_index) + " lies outside the lumen");
-  if (!lumen[static_cast<std::size_t>(*to)])
-    throw InputError(file, "the end point " + describe_point(g, to_index) + " lies outside the lumen");
+  std::vector<int64_t> point_voxels;
+  for (std::size_t n = 0; n < points_index.size(); ++n) {
+    const std::string what = n == 0 ? "the start point " : n + 1 == points_index.size() ? "the end point " : "the way point ";
+    const auto v = nearest_voxel(g, points_index[n]);
+    if (!v) throw InputError(file, what + describe_point(g, points_index[n]) + extent);
+    if (!lumen[static_cast<std::size_t>(*v)])
+      throw InputError(file, what + describe_point(g, points_index[n]) + " lies outside the lumen");
+    point_voxels.push_back(*v);
+  }
+  const Vec3& from_index = points_index.front();
+  const Vec3& to_index = points_index.back();
   const Vec3 from_world = g.index_to_world(from_index), to_world = g.index_to_world(to_index);
   if (norm(sub(from_world, to_world)) < 1e-6) throw InputError(file, "the start and end points coincide");
 
@@ -381,10 +400,18 @@ Centerline lumen_centerline(const std::vector<uint8_t>& lumen, const Grid& g, co
   };
 
   const std::vector<float> dist2 = squared_distance_transform(inside, box);
-  const std::vector<int64_t> voxels = minimal_path(inside, dist2, box, in_box(*from), in_box(*to), eps);
-  if (voxels.empty())
-    throw InputError(file, "the end point " + describe_point(g, to_index) +
-                               " is not connected to the start point through the lumen");
+  // One least-cost search a leg; only the voxel path passes through the way points. The smoothing below runs over
+  // the whole path, so that a way point (the carina, found to within a voxel) steers the route without pinning it.
+  std::vector<int64_t> voxels;
+  for (std::size_t n = 0; n + 1 < point_voxels.size(); ++n) {
+    const std::vector<int64_t> leg =
+        minimal_path(inside, dist2, box, in_box(point_voxels[n]), in_box(point_voxels[n + 1]), eps);
+    if (leg.empty())
+      throw InputError(file, (n + 2 == point_voxels.size() ? "the end point " : "the way point ") +
+                                 describe_point(g, points_index[n + 1]) + " is not connected to the " +
+                                 (n == 0 ? "start point" : "way point before it") + " through the lumen");
+    voxels.insert(voxels.end(), leg.begin() + (voxels.empty() ? 0 : 1), leg.end());
+  }
 
   Centerline out;
   out.lumen_voxels = lumen_voxels;
@@ -402,8 +429,24 @@ Centerline lumen_centerline(const std::vector<uint8_t>& lumen, const Grid& g, co
   const double step = 0.5 * min_spacing;
   // Smoothing first, so that the sections are cut across the path rather than across the staircase; then again,
   // because the section centroids wobble a little with the voxelisation of the wall.
-  const std::vector<Vec3> smooth =
+  std::vector<Vec3> smooth =
       smooth_polyline(centre_in_sections(smooth_polyline(line, sigma, step), inside, dist2, box), sigma, step);
+  // Each way point pulls the smoothed curve back towards itself by `way_point_pull` of the gap, spread over the
+  // smoothing's own width, so that it still steers a bend (the carina) while its own uncertainty (about a voxel)
+  // is only partly passed on to the path (lib/path/README.md, "Down the airway", measures the trade-off).
+  const double pull = std::clamp(options.way_point_pull, 0.0, 1.0);
+  for (std::size_t n = 1; n + 1 < points_index.size() && pull > 0 && smooth.size() > 2; ++n) {
+    const Vec3 via = g.index_to_world(points_index[n]);
+    std::size_t nearest = 0;
+    for (std::size_t i = 1; i < smooth.size(); ++i)
+      if (norm(sub(smooth[i], via)) < norm(sub(smooth[nearest], via))) nearest = i;
+    const Vec3 gap = sub(via, smooth[nearest]);
+    for (std::size_t i = 1; i + 1 < smooth.size(); ++i) {
+      const double x = (static_cast<double>(i) - static_cast<double>(nearest)) * step / sigma;
+      const double w = pull * std::exp(-0.5 * x * x);
+      for (int a = 0; a < 3; ++a) smooth[i][a] += w * gap[a];
+    }
+  }
   // Keyframes about one sigma apart: the smoothed curve has no detail finer than that for the spline to follow.
   const std::size_t every = std::max<std::size_t>(1, static_cast<std::size_t>(std::floor(sigma / step)));
   for (std::size_t i = 0; i < smooth.size(); i += every) out.keyframes.push_back(smooth[i]);

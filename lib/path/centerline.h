@@ -34,6 +34,9 @@ std::vector<Vec3> smooth_polyline(const std::vector<Vec3>& points, double sigma_
 struct CenterlineOptions {
   double eps_mm2 = 0;    // 0: 1% of the smallest spacing squared; it only keeps the cost finite
   double smooth_mm = 0;  // 0: twice the largest spacing, enough to remove the voxel staircase
+  // lumen_centerline_via: how far the smoothed curve is drawn back to each way point, 0 (not at all) to 1 (through
+  // it). A half keeps vepath --airway's path within 5 mm of chest-cta's carina and the same on a turned grid.
+  double way_point_pull = 0.5;
 };
 
 struct Centerline {
@@ -49,6 +52,12 @@ struct Centerline {
 // point lies outside the grid, its nearest voxel is not lumen, or the two are not connected through the lumen.
 Centerline lumen_centerline(const std::vector<uint8_t>& lumen, const Grid& grid, const Vec3& from_index,
                             const Vec3& to_index, const CenterlineOptions& options, const std::string& file);
+
+// The same through way points between the first and the last (continuous voxel indices): the least-cost voxel path
+// visits each in turn, and the smoothing runs over the whole path, so the keyframes pass near a way point rather
+// than exactly through it (options.way_point_pull). Throws InputError(file, ...) as above, for a way point too.
+Centerline lumen_centerline_via(const std::vector<uint8_t>& lumen, const Grid& grid, const std::vector<Vec3>& points_index,
+                                const CenterlineOptions& options, const std::string& file);
 
 // The same through the air of a CT scan: the lumen is flood_fill_below(ct, below) from the start point, so no
 // separate segmentation is needed. The end point must be reached by that fill; InputError(file, ...) otherwise.

@@ -33,7 +33,14 @@ template <class InLumen>
 AirwayTree landmarks(const Grid& g, const Growth& gr, InLumen&& lumen_of) {
   AirwayTree t;
   const Branch& root = gr.branches[0];
-  t.trachea_top = root.representatives.empty() ? world_of(g, gr.voxels.front()) : world_of(g, root.representatives.front());
+  // A front's centroid is sub-voxel, so that a landmark does not move with the grid by up to a voxel; its
+  // representative voxel stands in where the centroid falls outside the lumen (a curved front).
+  auto front_point = [&](const Branch& br, std::size_t wave) {
+    const Vec3& c = br.centroids[wave];
+    const int64_t ci = g.linear_index(std::llround(c[0]), std::llround(c[1]), std::llround(c[2]));
+    return lumen_of(ci) ? g.index_to_world(c) : world_of(g, br.representatives[wave]);
+  };
+  t.trachea_top = root.representatives.empty() ? world_of(g, gr.voxels.front()) : front_point(root, 0);
   // Follow the trachea down through minor side pieces to its first real split.
   int b = 0;
   while (true) {
@@ -47,7 +54,7 @@ AirwayTree landmarks(const Grid& g, const Growth& gr, InLumen&& lumen_of) {
         const auto& C = gr.branches[static_cast<std::size_t>(c)].sizes;
         return std::accumulate(A.begin(), A.end(), int64_t{0}) > std::accumulate(C.begin(), C.end(), int64_t{0});
       });
-      const Vec3 split = world_of(g, br.representatives.back());
+      const Vec3 split = front_point(br, br.representatives.size() - 1);
       Vec3 p[2];
       for (int k = 0; k < 2; ++k) {
         // A point well inside the bronchus: its front 20 mm from the split, or half way along it where it parts
@@ -61,10 +68,7 @@ AirwayTree landmarks(const Grid& g, const Growth& gr, InLumen&& lumen_of) {
         const double reach = std::min(20.0, 0.5 * *std::max_element(along.begin(), along.end()));
         std::size_t at = 0;
         while (at + 1 < along.size() && along[at] < reach) ++at;
-        // The front's centroid (sub-voxel), unless it falls outside the lumen, as on a curved front it may.
-        const Vec3& c = child.centroids[at];
-        const int64_t ci = g.linear_index(std::llround(c[0]), std::llround(c[1]), std::llround(c[2]));
-        p[k] = lumen_of(ci) ? g.index_to_world(c) : world_of(g, child.representatives[at]);
+        p[k] = front_point(child, at);
       }
       // The main bronchi part left and right (world x in LPS) more than front and back, by a centimetre at least;
       // any other split (a front broken by a leak stopped on one side) is passed through.
