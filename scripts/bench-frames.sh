@@ -9,19 +9,16 @@
 # Outputs: OUTPUT/bench-frames.csv and OUTPUT/bench-frames.md (default out/bench-frames). The machine has 2 noisy
 # cores: compare the ratios within one run, and cpu_ms (CPU time of the render threads) beside the wall time.
 set -euo pipefail
-here=$(cd "$(dirname "$0")/.." && pwd)
-build=$here/build
+source "$(dirname "$0")/common.sh"  # here, build, results; usage, die, common_option, publish, stamp
 out=$here/out/bench-frames
 frames=50
 peers=0
 while [[ $# -gt 0 ]]; do
   case $1 in
-    --build) build=$(cd "$2" && pwd); shift ;;
     --output) out=$2; shift ;;
     --frames) frames=$2; shift ;;
     --peers) peers=1 ;;
-    -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
-    *) echo "bench-frames.sh: unknown option $1" >&2; exit 2 ;;
+    *) common_option "$@"; shift $((used - 1)) ;;
   esac
   shift
 done
@@ -129,4 +126,5 @@ for r in rows:
 PY
   rm -rf "$work"
 fi
+publish "$out/bench-frames.md"
 cat "$out/bench-frames.md"

@@ -19,8 +19,7 @@
 # with numpy and nibabel (make deps); for the peers it installs libvtk9-dev and libembree-dev. Exit 1 when a
 # step fails (its log is named).
 set -euo pipefail
-here=$(cd "$(dirname "$0")/.." && pwd)
-build=$here/build
+source "$(dirname "$0")/common.sh"  # here, build, results; usage, die, common_option, publish, stamp
 work=${TMPDIR:-/tmp}/ve-bench-scale
 results=$here/scripts/results
 peers=/work/shared/peers/render
@@ -32,12 +31,10 @@ while [[ $# -gt 0 ]]; do
     --clinical) clinical=1 ;;
     --no-peers) with_peers=0 ;;
     --samples) fly_samples=$2; shift ;;
-    --build) build=$(cd "$2" && pwd); shift ;;
     --work) work=$2; shift ;;
     --results) results=$2; shift ;;
     --peers) peers=$2; shift ;;
-    -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
-    *) echo "bench-scale.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
+    *) common_option "$@"; shift $((used - 1)) ;;
   esac
   shift
 done

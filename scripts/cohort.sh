@@ -18,7 +18,7 @@
 # Exit codes: 0 every scan ok, 1 one or more scans failed (the table says which and why), 2 wrong command line or an
 # unreadable list.
 set -euo pipefail
-here=$(cd "$(dirname "$0")/.." && pwd)
+source "$(dirname "$0")/common.sh"  # here, build, results; usage, die, common_option, publish, stamp
 
 # One scan: run by GNU parallel as `cohort.sh --one NAME SCAN DIR BUILD [flythrough options]`.
 if [[ ${1:-} == --one ]]; then
@@ -65,7 +65,6 @@ list=
 dir=
 jobs=1
 sshlogin=()
-build=$here/build
 fly=()
 while [[ $# -gt 0 ]]; do
   case $1 in
@@ -73,10 +72,8 @@ while [[ $# -gt 0 ]]; do
     --output) dir=$2; shift ;;
     --jobs) jobs=$2; shift ;;
     --sshlogin) sshlogin=(--sshlogin "$2"); shift ;;
-    --build) build=$(cd "$2" && pwd); shift ;;
     --) shift; fly=("$@"); break ;;
-    -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
-    *) echo "cohort.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
+    *) common_option "$@"; shift $((used - 1)) ;;
   esac
   shift
 done

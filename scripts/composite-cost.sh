@@ -13,8 +13,7 @@
 #
 # About 1.5 minutes a configuration for 10 frames; --jobs runs that many at once (the counts do not depend on it).
 set -euo pipefail
-here=$(cd "$(dirname "$0")/.." && pwd)
-build=$here/build
+source "$(dirname "$0")/common.sh"  # here, build, results; usage, die, common_option, publish, stamp
 dir=$here/out/bench-frames/chest-cta
 frames=0-9
 jobs=2
@@ -22,14 +21,12 @@ baseline=
 out=$here/out/composite-cost
 while [[ $# -gt 0 ]]; do
   case $1 in
-    --build) build=$(cd "$2" && pwd); shift ;;
     --scene-dir) dir=$(cd "$2" && pwd); shift ;;
     --frames) frames=$2; shift ;;
     --jobs) jobs=$2; shift ;;
     --baseline) baseline=$2; shift ;;
     --output) out=$2; shift ;;
-    -h|--help) sed -n '2,14p' "$0"; exit 0 ;;
-    *) echo "composite-cost.sh: unknown option $1" >&2; exit 2 ;;
+    *) common_option "$@"; shift $((used - 1)) ;;
   esac
   shift
 done

@@ -9,8 +9,7 @@
 # --demo: the outputs of `scripts/flythrough.sh --demo` (default out/demo; run first). Default frame 8, output
 # scripts/results/composite-before-after.png.
 set -euo pipefail
-here=$(cd "$(dirname "$0")/.." && pwd)
-build=$here/build
+source "$(dirname "$0")/common.sh"  # here, build, results; usage, die, common_option, publish, stamp
 demo=$here/out/demo
 frame=8
 output=$here/scripts/results/composite-before-after.png
@@ -18,10 +17,8 @@ while [[ $# -gt 0 ]]; do
   case $1 in
     --demo) demo=$(cd "$2" && pwd); shift ;;
     --frame) frame=$2; shift ;;
-    --build) build=$(cd "$2" && pwd); shift ;;
     --output) output=$2; shift ;;
-    -h|--help) sed -n '2,10p' "$0"; exit 0 ;;
-    *) echo "composite-figure.sh: unknown option $1" >&2; exit 2 ;;
+    *) common_option "$@"; shift $((used - 1)) ;;
   esac
   shift
 done

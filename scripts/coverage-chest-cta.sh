@@ -9,19 +9,16 @@
 # Outputs in --output (default out/coverage-chest-cta): oneway/ and return/ (prepare-scene.sh's files, coverage.json,
 # unseen.nrrd, coverage.png, stats.json), coverage-chart.png, missed.png, summary.md (the table for the README).
 set -euo pipefail
-here=$(cd "$(dirname "$0")/.." && pwd)
-build=$here/build
+source "$(dirname "$0")/common.sh"  # here, build, results; usage, die, common_option, publish, stamp
 out=$here/out/coverage-chest-cta
 within=20
 size=512x512
 while [[ $# -gt 0 ]]; do
   case $1 in
-    --build) build=$(cd "$2" && pwd); shift ;;
     --output) out=$2; shift ;;
     --within) within=$2; shift ;;
     --size) size=$2; shift ;;
-    -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
-    *) echo "coverage-chest-cta.sh: unknown option $1" >&2; exit 2 ;;
+    *) common_option "$@"; shift $((used - 1)) ;;
   esac
   shift
 done
@@ -87,4 +84,7 @@ plot '$out/return/curve.dat' using 1:2 with lines lw 6 lc rgb '#9ecae1' title 't
      94.1 with lines dt 3 lc rgb '#888888' title 'CT colonography, there and back (94.1 %)'
 GP
 mv "$out/.chart.tmp.png" "$out/coverage-chart.png"
+publish "$out/summary.md" coverage-chest-cta.md
+publish "$out/coverage-chart.png" coverage-chest-cta-chart.png
+publish "$out/missed.png" coverage-chest-cta-missed.png
 cat "$out/summary.md"

@@ -17,8 +17,7 @@
 # About four minutes a configuration for the 50 frames of the bench path; --jobs runs that many at once (the
 # counts do not depend on it).
 set -euo pipefail
-here=$(cd "$(dirname "$0")/.." && pwd)
-build=$here/build
+source "$(dirname "$0")/common.sh"  # here, build, results; usage, die, common_option, publish, stamp
 dir=$here/out/bench-frames/chest-cta
 frames=
 jobs=2
@@ -26,14 +25,12 @@ out=$here/out/est-instructions
 gates="0 16 64 256"
 while [[ $# -gt 0 ]]; do
   case $1 in
-    --build) build=$(cd "$2" && pwd); shift ;;
     --scene-dir) dir=$(cd "$2" && pwd); shift ;;
     --frames) frames=$2; shift ;;
     --jobs) jobs=$2; shift ;;
     --gates) gates=$2; shift ;;
     --output) out=$2; shift ;;
-    -h|--help) sed -n '2,18p' "$0"; exit 0 ;;
-    *) echo "est-instructions.sh: unknown option $1" >&2; exit 2 ;;
+    *) common_option "$@"; shift $((used - 1)) ;;
   esac
   shift
 done
@@ -128,3 +125,5 @@ if [[ -n $gates ]] && command -v gnuplot >/dev/null; then
   gnuplot -e "data='$out/tradeoff.dat'; output='$out/est-instructions.png'; cost='instructions a frame of Renderer::render (M, callgrind)'" \
     "$here/scripts/est-tradeoff.gp"
 fi
+publish "$out/est-instructions.md"
+if [[ -f "$out/est-instructions.png" ]]; then publish "$out/est-instructions.png"; fi

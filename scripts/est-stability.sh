@@ -7,19 +7,16 @@
 #
 #   scripts/est-stability.sh [--build DIR] [--output DIR] [--sizes "2 4 8 16"] [--cameras N]
 set -euo pipefail
-here=$(cd "$(dirname "$0")/.." && pwd)
-build=$here/build
+source "$(dirname "$0")/common.sh"  # here, build, results; usage, die, common_option, publish, stamp
 out=$here/out/est-stability
 sizes="2 3 4 6 8 12 16"
 cameras=200
 while [[ $# -gt 0 ]]; do
   case $1 in
-    --build) build=$(cd "$2" && pwd); shift ;;
     --output) out=$2; shift ;;
     --sizes) sizes=$2; shift ;;
     --cameras) cameras=$2; shift ;;
-    -h|--help) sed -n '2,9p' "$0"; exit 0 ;;
-    *) echo "est-stability.sh: unknown option $1" >&2; exit 2 ;;
+    *) common_option "$@"; shift $((used - 1)) ;;
   esac
   shift
 done

@@ -19,19 +19,16 @@
 # wall scene's frames: rays per pixel and CPU ms, off against on) and est-tradeoff.png (frame time against local
 # rays per pixel for the gate sweep, EST off beside it).
 set -euo pipefail
-here=$(cd "$(dirname "$0")/.." && pwd)
-build=$here/build
+source "$(dirname "$0")/common.sh"  # here, build, results; usage, die, common_option, publish, stamp
 dir=$here/out/bench-frames/chest-cta
 runs=3
 out=$here/out/est-timing
 while [[ $# -gt 0 ]]; do
   case $1 in
-    --build) build=$(cd "$2" && pwd); shift ;;
     --scene-dir) dir=$(cd "$2" && pwd); shift ;;
     --runs) runs=$2; shift ;;
     --output) out=$2; shift ;;
-    -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
-    *) echo "est-timing.sh: unknown option $1" >&2; exit 2 ;;
+    *) common_option "$@"; shift $((used - 1)) ;;
   esac
   shift
 done
@@ -158,3 +155,5 @@ EOF2
   gnuplot -e "data='$out/tradeoff.dat'; output='$out/est-tradeoff.png'; cost='CPU ms per frame (median)'" \
     "$here/scripts/est-tradeoff.gp"
 fi
+publish "$out/est-timing.md"
+if [[ -f "$out/est-frames.png" ]]; then publish "$out/est-frames.png"; fi

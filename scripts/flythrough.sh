@@ -17,8 +17,7 @@
 # chart); with --mpr also mpr/mpr_NNNN.png and flythrough-mpr.mp4: the view beside the axial, coronal and sagittal
 # slices through the eye. Exit 1 when the scan shows no airway.
 set -euo pipefail
-here=$(cd "$(dirname "$0")/.." && pwd)
-build=$here/build
+source "$(dirname "$0")/common.sh"  # here, build, results; usage, die, common_option, publish, stamp
 out=$here/out/flythrough
 frames=100
 size=512x512
@@ -37,15 +36,13 @@ while [[ $# -gt 0 ]]; do
     --return) back=(--return) ;;
     --segmentation|--structures) scene_args+=("$1" "$2"); shift ;;
     --ml) scene_args+=(--ml) ;;
-    --build) build=$(cd "$2" && pwd); shift ;;
     --output) out=$2; shift ;;
     --frames) frames=$2; shift ;;
     --size) size=$2; shift ;;
     --threads) threads=$2; shift ;;
     --samples) samples=$2; shift ;;
     --mpr) mpr=(--mpr "$out/mpr/mpr_%04d.png" --mpr-layout grid) ;;
-    -h|--help) sed -n '2,18p' "$0"; exit 0 ;;
-    *) echo "flythrough.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
+    *) common_option "$@"; shift $((used - 1)) ;;
   esac
   shift
 done

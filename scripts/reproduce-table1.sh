@@ -8,17 +8,14 @@
 #
 # Outputs: OUTPUT/table1.md, OUTPUT/table1.csv (default out/table1).
 set -euo pipefail
-here=$(cd "$(dirname "$0")/.." && pwd)
-build=$here/build
+source "$(dirname "$0")/common.sh"  # here, build, results; usage, die, common_option, publish, stamp
 out=$here/out/table1
 frames=100
 while [[ $# -gt 0 ]]; do
   case $1 in
-    --build) build=$(cd "$2" && pwd); shift ;;
     --output) out=$2; shift ;;
     --frames) frames=$2; shift ;;
-    -h|--help) sed -n '2,9p' "$0"; exit 0 ;;
-    *) echo "reproduce-table1.sh: unknown option $1" >&2; exit 2 ;;
+    *) common_option "$@"; shift $((used - 1)) ;;
   esac
   shift
 done
@@ -71,4 +68,5 @@ for scene in ("surface", "background", "both"):
     on = rows["%s/cell/1/est-on" % scene]
     print("| %s | %s | %s | %s |" % (names[scene], off["local_rays_per_pixel"], on["local_rays_per_pixel"], on["holes_filled"]))
 PY
+publish "$out/table1.md"
 cat "$out/table1.md"

@@ -6,21 +6,18 @@
 #
 #   scripts/speed-vs-accuracy.sh [--build DIR] [--output DIR] [--frames A-B] [--size WxH] [--chart-only]
 set -euo pipefail
-here=$(cd "$(dirname "$0")/.." && pwd)
-build=$here/build
+source "$(dirname "$0")/common.sh"  # here, build, results; usage, die, common_option, publish, stamp
 out=$here/out/speed-vs-accuracy
 frames=0-17
 size=512x512
 chart_only=0
 while [[ $# -gt 0 ]]; do
   case $1 in
-    --build) build=$(cd "$2" && pwd); shift ;;
     --output) out=$2; shift ;;
     --frames) frames=$2; shift ;;
     --size) size=$2; shift ;;
     --chart-only) chart_only=1 ;;
-    -h|--help) sed -n '2,8p' "$0"; exit 0 ;;
-    *) echo "speed-vs-accuracy.sh: unknown option $1" >&2; exit 2 ;;
+    *) common_option "$@"; shift $((used - 1)) ;;
   esac
   shift
 done
@@ -57,7 +54,7 @@ dep, col = frames(d + "/depth.json"), frames(d + "/colour.json")
 mean = sum(f["mean_error"] for f in dep) / len(dep)
 mx = max(f["max_error"] for f in dep)
 wrong = sum(f["fail_percent"] for f in dep) / len(dep)
-psnr = sum(min(f["psnr"], 200.0) for f in col) / len(col)
+psnr = sum(200.0 if f["psnr"] is None else min(f["psnr"], 200.0) for f in col) / len(col)  # identical: null (infinite)
 print("%s,%s,%s,%s,%s,%s,%.2f,%.2f,%.4f,%.6f,%.6f,%.5f,%.2f" % (name, method, x, n, est, fp, s["time_ms"]["median"],
       s["cpu_ms"]["median"], s["local_rays_per_pixel"]["mean"], mean, mx, wrong, psnr))
 PY
@@ -130,4 +127,6 @@ plot "$out/all-exact.dat" using 1:2 with points pt 7 ps 1.2 lc rgb "#1b9e77" tit
      "" using 1:2:3 with labels font ",8" left offset 1,0.6 notitle
 EOF2
 fi
+publish "$out/speed-vs-accuracy.md"
+if [[ -f "$out/speed-vs-accuracy.png" ]]; then publish "$out/speed-vs-accuracy.png"; fi
 cat "$out/speed-vs-accuracy.md"

@@ -11,8 +11,7 @@
 # Outputs: OUTPUT/report.md linking OUTPUT/est/est-stability.png and OUTPUT/segmentation/stability.png, with both
 # tables (default out/stability). Each part can be rerun alone with its own script.
 set -euo pipefail
-here=$(cd "$(dirname "$0")/.." && pwd)
-build=$here/build
+source "$(dirname "$0")/common.sh"  # here, build, results; usage, die, common_option, publish, stamp
 out=$here/out/stability
 sizes="2 4 8 16"
 cameras=200
@@ -20,14 +19,12 @@ trials=3
 report_only=0
 while [[ $# -gt 0 ]]; do
   case $1 in
-    --build) build=$(cd "$2" && pwd); shift ;;
     --output) out=$2; shift ;;
     --sizes) sizes=$2; shift ;;
     --cameras) cameras=$2; shift ;;
     --trials) trials=$2; shift ;;
     --report-only) report_only=1 ;;
-    -h|--help) sed -n '2,13p' "$0"; exit 0 ;;
-    *) echo "stability.sh: unknown option $1" >&2; exit 2 ;;
+    *) common_option "$@"; shift $((used - 1)) ;;
   esac
   shift
 done
@@ -63,3 +60,9 @@ fi
   echo '```'
 } > "$out/report.md"
 echo "wrote $out/report.md" >&2
+# In scripts/results the pictures sit beside the report, under their own names.
+sed -e 's|(est/est-stability.png)|(est-stability.png)|' -e 's|(segmentation/stability.png)|(segmentation-stability.png)|' \
+  "$out/report.md" > "$out/report-published.md"
+publish "$out/report-published.md" stability-report.md
+if [[ -f "$out/est/est-stability.png" ]]; then publish "$out/est/est-stability.png"; fi
+if [[ -f "$out/segmentation/stability.png" ]]; then publish "$out/segmentation/stability.png" segmentation-stability.png; fi
