@@ -62,7 +62,7 @@ publish() {
   [[ -f $file ]] || die 1 "$file: missing, nothing to publish"
   mkdir -p "$results"
   if [[ $name == *.md ]]; then  # a table says when, at which commit and where it was measured
-    { printf 'Measured by scripts/%s: %s\n' "$script_name" "$(stamp)"; cat "$file"; } > "$results/.$name.tmp"
+    { printf 'Measured by scripts/%s: %s\n\n' "$script_name" "$(stamp)"; cat "$file"; } > "$results/.$name.tmp"
   else
     cp "$file" "$results/.$name.tmp"
   fi
