@@ -11,7 +11,8 @@
 # Slicer .seg.nrrd, a TotalSegmentator folder or --ml file, a label map; see vesegment import), instead of growing.
 #
 # SCAN is a volume file or DICOM folder; `chest-cta` and `lidc` name the bundled scans. Thresholds follow the scan's
-# values: Hounsfield units (the wall at -500, objects grown from 300 down to 150), or a display-windowed scan (air at
+# values: Hounsfield units (the wall at -500, objects grown from 300 down to 150; 1024 more for CT numbers stored
+# without their rescale, as vesegment airway reports), or a display-windowed scan (air at
 # its lowest value) with the same levels as fractions of its range. --to defaults to carina, and to the deepest
 # branch end where the scan shows no carina.
 # Outputs in OUTDIR: ct (a link), airway.nrrd and airway.json, path.json, scene-labels.nrrd, scene.veoct,
@@ -64,7 +65,8 @@ read -r wall start stop object < <(python3 - "$out/airway.json" <<'PY'
 import json, sys
 r = json.load(open(sys.argv[1]))
 if r["hounsfield"]:
-    print(-500, 300, 150, 150)
+    hu = r.get("hounsfield_offset", 0)  # 1024 for CT numbers stored without their rescale
+    print(-500 + hu, 300 + hu, 150 + hu, 150 + hu)
 else:
     lo, hi = r["value_range"]
     f = lambda t: round(lo + t * (hi - lo), 3)

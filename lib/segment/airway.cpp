@@ -127,15 +127,33 @@ void close_holes(std::vector<uint8_t>& lumen, const Grid& g, const AxialFrame& f
 
 }  // namespace
 
+double stored_hounsfield_offset(const Volume& ct) {
+  const auto [lo, hi] = ct.value_range();
+  if (lo < -200 || hi < 1500) return 0;
+  int64_t tissue = 0, air = 0;
+  visit_scalars(ct, [&](const auto* data) {
+    for (int64_t i = 0, n = ct.grid().voxel_count(); i < n; ++i) {
+      const double v = static_cast<double>(data[i]);
+      tissue += v >= 900 && v <= 1200;
+      air += v < 300;
+    }
+  });
+  const double n = static_cast<double>(ct.grid().voxel_count());
+  return static_cast<double>(tissue) >= 0.2 * n && static_cast<double>(air) >= 0.05 * n ? 1024.0 : 0.0;
+}
+
 AirwaySegmentation segment_airway(const Volume& ct, const AirwayOptions& options, const std::string& file) {
   const Grid& g = ct.grid();
   if (g.voxel_count() <= 0) throw InputError(file, "the scan is empty");
   const AxialFrame f = axial_frame(g);
   const auto [lo, hi] = ct.value_range();
   AirwaySegmentation out;
-  // A scan whose values reach down to air in Hounsfield units; otherwise display-windowed, air at its lowest value.
-  out.hounsfield = lo <= -500;
-  const AirTest detect{out.hounsfield ? -900.0 : lo + 0.01 * (hi - lo), out.hounsfield};
+  // A scan whose values reach down to air in Hounsfield units, or the same stored without its rescale (1024 up);
+  // otherwise display-windowed, air at its lowest value.
+  out.hounsfield_offset = lo <= -500 ? 0.0 : stored_hounsfield_offset(ct);
+  out.hounsfield = lo <= -500 || out.hounsfield_offset != 0;
+  const double hu = out.hounsfield_offset;
+  const AirTest detect{out.hounsfield ? -900.0 + hu : lo + 0.01 * (hi - lo), out.hounsfield};
   TracheaFinder finder(ct, f, detect, options.threads);
 
   // The seed: the trachea's cross-section in one axial slice.
@@ -189,7 +207,7 @@ AirwaySegmentation segment_airway(const Volume& ct, const AirwayOptions& options
   // leak, when the first step did not leak) is kept.
   std::vector<double> thresholds;
   if (out.hounsfield) {
-    for (double t = -950; t <= -700 + 1e-9; t += 25) thresholds.push_back(t);
+    for (double t = -950; t <= -700 + 1e-9; t += 25) thresholds.push_back(t + hu);
   } else {
     for (double frac : {0.0, 0.01, 0.02, 0.03, 0.05, 0.08}) thresholds.push_back(lo + frac * (hi - lo));
   }

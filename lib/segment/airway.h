@@ -45,8 +45,11 @@ struct AirwayTree {
 
 struct AirwaySegmentation {
   std::vector<uint8_t> lumen;  // 0/1 on the scan's grid
-  double threshold = 0;        // air is value < threshold (Hounsfield) or <= threshold (windowed)
+  double threshold = 0;        // air is value < threshold (Hounsfield) or <= threshold (windowed), in stored values
   bool hounsfield = true;
+  // Stored value = Hounsfield units + this: 1024 for a scan written without its rescale (air near 0, soft tissue
+  // near 1024, bone above 1500; stored_hounsfield_offset), else 0.
+  double hounsfield_offset = 0;
   bool leak_stopped = false;  // a branch was stopped by the leak control, or the sweep by an explosion
   int64_t voxels = 0;
   double volume_ml = 0;
@@ -54,6 +57,11 @@ struct AirwaySegmentation {
   std::vector<AirwayStep> sweep;
   std::vector<std::string> warnings;
 };
+
+// 1024 when the scan looks like CT numbers stored without their rescale intercept: nothing below -200, values up
+// to 1500 or more, a fifth or more of the voxels at 900 to 1200 (fat to blood, less 1024) and a twentieth or more
+// below 300 (air and lung); else 0. A display-windowed scan (at most 255 here) is not taken for one.
+double stored_hounsfield_offset(const Volume& ct);
 
 // Throws InputError("", "no trachea found in FILE: ...") when no slice run looks like a trachea, and
 // InputError(file, ...) for a seed outside the grid or not in air.

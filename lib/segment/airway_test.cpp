@@ -135,12 +135,32 @@ TEST(AirwayChestCta, TracheaCarinaAndMainBronchiMatchTheMeasuredLandmarks) {
   EXPECT_LT(r.volume_ml, 60.0);
 }
 
+// CT numbers stored without their rescale (uint16, HU + 1024, below -1024 clamped to 0), as a converter that drops
+// the intercept writes them: taken for Hounsfield units 1024 up, the same airway.
+TEST(AirwayChestCta, CtNumbersStoredWithoutTheirRescaleGiveTheSameAirway) {
+  const std::string path = std::string(VE_TESTDATA_DIR) + "/chest-cta/ct.nii.gz";
+  const Volume ct = read_volume(path);
+  Volume raw(ct.grid(), ScalarType::UInt16);
+  for (int64_t n = 0; n < ct.grid().voxel_count(); ++n) raw.set_value(n, ct.value(n) + 1024);
+  EXPECT_EQ(stored_hounsfield_offset(ct), 0.0);
+  EXPECT_EQ(stored_hounsfield_offset(raw), 1024.0);
+  const AirwaySegmentation ref = segment_airway(ct, {}, path), r = segment_airway(raw, {}, path);
+  EXPECT_TRUE(r.hounsfield);
+  EXPECT_EQ(r.hounsfield_offset, 1024.0);
+  EXPECT_EQ(r.threshold, ref.threshold + 1024);
+  ASSERT_TRUE(r.tree.carina && ref.tree.carina);
+  EXPECT_LT(distance(*r.tree.carina, *ref.tree.carina), 0.5);
+  EXPECT_LT(distance(r.tree.trachea_top, ref.tree.trachea_top), 0.5);
+  EXPECT_NEAR(static_cast<double>(r.voxels), static_cast<double>(ref.voxels), 0.005 * static_cast<double>(ref.voxels));
+}
+
 // lidc-chest is display-windowed: air, lung and fat are all 0. Its trachea shows as a ring of tissue in the top
 // five slices (about voxel 116, 150; k = 0 is the top) and then runs into mediastinal fat of the same value.
 TEST(AirwayLidc, TheTracheaIsFoundOnAWindowedScan) {
   const std::string path = std::string(VE_TESTDATA_DIR) + "/lidc-chest/ct.nrrd";
   const AirwaySegmentation r = segment_airway(read_volume(path), {}, path);
   EXPECT_FALSE(r.hounsfield);
+  EXPECT_EQ(r.hounsfield_offset, 0.0);
   EXPECT_LT(std::hypot(r.tree.trachea_top[0] - 116 * 1.40625, r.tree.trachea_top[1] + 150 * 1.40625), 8.0);
   EXPECT_GT(r.tree.trachea_top[2], -10.0);
   EXPECT_GT(r.voxels, 500);

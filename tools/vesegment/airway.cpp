@@ -47,6 +47,7 @@ void run_airway(const AirwayArgs& a) {
           {"grid", grid_json(ct.grid())},
           {"coordinates", "world LPS mm"},
           {"hounsfield", r.hounsfield},
+          {"hounsfield_offset", r.hounsfield_offset},
           {"value_range", {ct.value_range().first, ct.value_range().second}},
           {"threshold", r.threshold},
           {"air_rule", r.hounsfield ? "value < threshold" : "value <= threshold (display-windowed scan)"},
