@@ -1,6 +1,7 @@
 // verender: cell-based first-hit ray casting of a scene's iso-surfaces along a camera path (paper section 5),
 // with conventional ray casting as the baseline and a double-precision reference.
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <nlohmann/json.hpp>
 
@@ -215,8 +216,13 @@ int main(int argc, char** argv) {
     };
     nlohmann::json surface_names = nlohmann::json::array();
     for (const ve::Surface& s : scene.surfaces) surface_names.push_back({{"name", s.name}, {"object", s.object}});
+    // Rewritten as the frames come, so that a run killed outright still leaves the stats of what it finished (and
+    // resumes with --frames); at most every 2 s, because the summary and the file grow with the frames, and a
+    // rewrite after each of 10000 frames would write gigabytes. The last frame and an interrupt always write.
+    auto last_write = std::chrono::steady_clock::now();
     auto write_stats = [&](bool interrupted) {
       if (stats_path.empty()) return;
+      last_write = std::chrono::steady_clock::now();
       // From the frames' entries alone, as `verender merge-stats` computes it for shards.
       stats["summary"] = ve::render_stats_summary(stats["frames"], surface_names);
       stats["interrupted"] = interrupted;
@@ -261,8 +267,10 @@ int main(int argc, char** argv) {
         if (!frame_coverage.is_null()) frame_stats["coverage"] = frame_coverage;
         extras.frame(f, img, frame_stats);
         stats["frames"].push_back(std::move(frame_stats));
-        write_stats(false);
-        progress.update(++done);
+        ++done;
+        if (done == static_cast<int64_t>(frames.size()) || std::chrono::steady_clock::now() - last_write >= std::chrono::seconds(2))
+          write_stats(false);
+        progress.update(done);
       }
       coverage.finish();
     } catch (const ve::Interrupted&) {
