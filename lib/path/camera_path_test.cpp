@@ -467,6 +467,7 @@ TEST(Centerline, WayPointsOutsideTheLumenOrUnreachableAreNamed) {
   EXPECT_NE(message({9, 6, 4}).find("the way point"), std::string::npos);
   EXPECT_NE(message({9, 6, 4}).find("is not connected to the start point"), std::string::npos) << message({9, 6, 4});
   EXPECT_EQ(message({9, 2, 4}), "");
+  EXPECT_EQ(message({9, 2.6, 4}), "");  // a voxel of wall nearest: the lumen voxel beside it stands in
 }
 
 TEST(Centerline, FloodFillIsSixConnected) {

@@ -348,8 +348,25 @@ Centerline lumen_centerline_via(const std::vector<uint8_t>& lumen, const Grid& g
   std::vector<int64_t> point_voxels;
   for (std::size_t n = 0; n < points_index.size(); ++n) {
     const std::string what = n == 0 ? "the start point " : n + 1 == points_index.size() ? "the end point " : "the way point ";
-    const auto v = nearest_voxel(g, points_index[n]);
+    auto v = nearest_voxel(g, points_index[n]);
     if (!v) throw InputError(file, what + describe_point(g, points_index[n]) + extent);
+    const bool way_point = n > 0 && n + 1 < points_index.size();
+    if (!lumen[static_cast<std::size_t>(*v)] && way_point) {
+      // A way point is a landmark of the lumen found to within a voxel (the carina, a front's centroid): a point in
+      // the lumen whose nearest voxel is wall takes the nearest lumen voxel of the 27 around it instead.
+      const Vec3 at = g.index_to_world(points_index[n]);
+      const Vec3 c = voxel_index(g, *v);
+      double best = std::numeric_limits<double>::infinity();
+      for (int dk = -1; dk <= 1; ++dk)
+        for (int dj = -1; dj <= 1; ++dj)
+          for (int di = -1; di <= 1; ++di) {
+            const Vec3 q{c[0] + di, c[1] + dj, c[2] + dk};
+            const auto u = nearest_voxel(g, q);
+            if (!u || !lumen[static_cast<std::size_t>(*u)]) continue;
+            const double d = norm(sub(g.index_to_world(q), at));
+            if (d < best) best = d, v = u;
+          }
+    }
     if (!lumen[static_cast<std::size_t>(*v)])
       throw InputError(file, what + describe_point(g, points_index[n]) + " lies outside the lumen");
     point_voxels.push_back(*v);
