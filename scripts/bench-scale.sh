@@ -7,10 +7,12 @@
 # peers in the same run on the same scans: VTK's flying edges (2 threads) and Embree (BVH build and 512x512 frames
 # on the endoscopic camera, 2 threads) from /work/shared/peers/render, built here from its sources.
 #
-#   scripts/bench-scale.sh [--clinical] [--no-peers] [--samples N] [--build DIR] [--work DIR] [--results DIR]
-#                          [--peers DIR]
+#   scripts/bench-scale.sh [--clinical] [--no-peers] [--samples N] [--repeats N] [--build DIR] [--work DIR]
+#                          [--results DIR] [--peers DIR]
 #
 # --samples: flythrough.sh's rays a pixel (default 4, its own default; 1 renders about 4 times faster).
+# --repeats: runs of each step but flythrough.sh (once), the median kept (default 3): a step of 50 ms on chest-cta is
+# a few ticks of /usr/bin/time, and one run of it can be off by half.
 #
 # Writes RESULTS/bench-scale.md and RESULTS/bench-scale.json (default scripts/results): per scan and step the wall
 # time, CPU time (user + sys), peak memory, time per voxel, and the ratio of time per voxel to chest-cta's; the
@@ -26,11 +28,13 @@ peers=/work/shared/peers/render
 clinical=0
 with_peers=1
 fly_samples=4
+repeats=3
 while [[ $# -gt 0 ]]; do
   case $1 in
     --clinical) clinical=1 ;;
     --no-peers) with_peers=0 ;;
     --samples) fly_samples=$2; shift ;;
+    --repeats) repeats=$2; shift ;;
     --work) work=$2; shift ;;
     --results) results=$2; shift ;;
     --peers) peers=$2; shift ;;
@@ -38,6 +42,7 @@ while [[ $# -gt 0 ]]; do
   esac
   shift
 done
+[[ $repeats =~ ^[1-9][0-9]*$ ]] || die 2 "--repeats wants a positive number, not '$repeats'"
 bin=$build/bin
 for t in vesegment vepath vebuild-octree verender; do
   [[ -x $bin/$t ]] || { echo "bench-scale.sh: $bin/$t missing (build first: make build)" >&2; exit 1; }
@@ -55,6 +60,7 @@ env_file=$work/env.txt
   echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'), $(free -g | awk '/Mem:/ {print $2}') GB"
   echo "load at start: $(cut -d' ' -f1-3 /proc/loadavg)"
   echo "flythrough samples: $fly_samples"
+  echo "runs a step (the median kept; flythrough.sh once): $repeats"
 } >"$env_file"
 note() { printf '== %s\n' "$*" >&2; }
 
@@ -73,18 +79,24 @@ make_scan() {  # name, resample_scan.py size options
 make_scan chest-0.5mm --spacing-mm 0.5
 (( clinical )) && make_scan chest-512x512x600 --shape 512,512,600
 
-# One step as its own process: a line of the raw table, or exit 1 naming the log.
+# One step as its own process, run --repeats times (flythrough.sh once): the line of the run with the median wall
+# time into the raw table, or exit 1 naming the log.
 step() {  # scan, step, voxels, command...
   local scan=$1 name=$2 voxels=$3
   shift 3
-  local log=$work/$scan/$name.log
+  local log=$work/$scan/$name.log runs=$repeats
+  [[ $name == flythrough.sh ]] && runs=1
   note "$scan: $name"
-  if ! /usr/bin/time -f '%e %U %S %M' -o "$work/time.txt" "$@" >"$log" 2>&1; then
-    echo "bench-scale.sh: $scan: $name failed; see $log" >&2
-    tail -3 "$log" >&2
-    exit 1
-  fi
-  read -r wall user sys rss_kb <"$work/time.txt"
+  : >"$work/times.txt"
+  for ((r = 0; r < runs; ++r)); do
+    if ! /usr/bin/time -f '%e %U %S %M' -o "$work/time.txt" "$@" >"$log" 2>&1; then
+      echo "bench-scale.sh: $scan: $name failed; see $log" >&2
+      tail -3 "$log" >&2
+      exit 1
+    fi
+    cat "$work/time.txt" >>"$work/times.txt"
+  done
+  read -r wall user sys rss_kb < <(sort -n -k1,1 "$work/times.txt" | sed -n "$(( (runs + 1) / 2 ))p")
   printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$scan" "$name" "$voxels" "$wall" "$user" "$sys" "$rss_kb" >>"$raw"
 }
 
@@ -193,7 +205,7 @@ json.dump({"env": env, "steps": rows, "verender_median_frame_ms": frame_ms, "pee
           open(os.path.join(results, "bench-scale.json"), "w"), indent=1)
 md = ["# Scaling of the pipeline with the scan's size (scripts/bench-scale.sh)", ""]
 md += ["%s: %s  " % (k, v) for k, v in env.items()]
-md += ["", "Each step is one process (/usr/bin/time): wall and CPU (user + sys) time, peak memory; time per voxel; its "
+md += ["", "Each step is one process (/usr/bin/time), the run with the median wall time of its runs: wall and CPU (user + sys) time, peak memory; time per voxel; its "
        "ratio to chest-cta's (the target: at most 1.3). verender renders 40 frames of 512x512 with 2 threads; "
        "flythrough.sh is the whole fly-through (its own airway, path, growing and octree, 100 frames of 512x512 with "
        "%s samples a pixel and 2 threads, contact sheet, video). Wall times count the machine's other load; CPU "
