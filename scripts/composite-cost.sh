@@ -112,3 +112,4 @@ for r in done:
 open(f"{out}/composite-cost.md", "w").write("\n".join(lines) + "\n")
 print("\n".join(lines))
 PY
+publish "$out/composite-cost.md"
