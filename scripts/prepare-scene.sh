@@ -117,6 +117,12 @@ surface = {"name": "airway wall", "object": 0, "threshold": wall, "color": [1.0,
 WALL_OPACITY = {"facing": 0.2, "edge": 0.9, "exponent": 1.5}
 DEPTH_CUE = {"near_mm": 10, "far_mm": 100}
 TINT = {"color": [1.0, 0.9, 0.2], "near_mm": 3, "far_mm": 8}
+# The tint must not look like an object of the scene (a yellow segment of a segmentation, say): yellow, unless an
+# object's colour lies within 0.5 of it (RGB distance); then the one of a few strong colours furthest from them all.
+def farthest(colours, candidates):
+    gap = lambda c: min([sum((a - b) ** 2 for a, b in zip(c, o)) ** 0.5 for o in colours] or [2.0])
+    return candidates[0] if gap(candidates[0]) >= 0.5 else max(candidates, key=gap)
+TINT["color"] = farthest([o["color"] for o in objs], [[1.0, 0.9, 0.2], [0.2, 0.9, 1.0], [0.3, 1.0, 0.3], [1.0, 0.3, 1.0]])
 def write(name, surfaces, **cues):
     json.dump(dict({"surfaces": surfaces, "background": [0, 0, 0]}, **cues), open("%s/%s.json" % (out, name), "w"),
               indent=1)
