@@ -380,16 +380,21 @@ TEST(Centerline, BentTubeStaysWithinHalfAVoxelOfTheTrueCentre) {
   EXPECT_LT(norm(sub(frames.back().eye, tube.grid.index_to_world(tube.end()))), 1e-9);
 }
 
-TEST(Centerline, RefusesPointsOutsideTheLumenOrUnreachable) {
-  ve::Grid g;
+// Two separate bars along i, at j = 2 and j = 6, on a 20 x 9 x 9 grid.
+std::vector<uint8_t> two_bars(ve::Grid& g) {
   g.size = {20, 9, 9};
   std::vector<uint8_t> m(static_cast<std::size_t>(g.voxel_count()));
-  // Two separate bars along i, at j = 2 and j = 6.
   for (int64_t i = 0; i < 20; ++i)
     for (int64_t k = 3; k <= 5; ++k) {
       m[static_cast<std::size_t>(g.linear_index(i, 2, k))] = 1;
       m[static_cast<std::size_t>(g.linear_index(i, 6, k))] = 1;
     }
+  return m;
+}
+
+TEST(Centerline, RefusesPointsOutsideTheLumenOrUnreachable) {
+  ve::Grid g;
+  const std::vector<uint8_t> m = two_bars(g);
   auto message = [&](const Vec3& a, const Vec3& b) {
     try {
       ve::lumen_centerline(m, g, a, b, {}, "bars.nrrd");
@@ -447,13 +452,7 @@ TEST(Centerline, WayPointsSteerThePathByTheirPull) {
 
 TEST(Centerline, WayPointsOutsideTheLumenOrUnreachableAreNamed) {
   ve::Grid g;
-  g.size = {20, 9, 9};
-  std::vector<uint8_t> m(static_cast<std::size_t>(g.voxel_count()));
-  for (int64_t i = 0; i < 20; ++i)
-    for (int64_t k = 3; k <= 5; ++k) {
-      m[static_cast<std::size_t>(g.linear_index(i, 2, k))] = 1;
-      m[static_cast<std::size_t>(g.linear_index(i, 6, k))] = 1;
-    }
+  const std::vector<uint8_t> m = two_bars(g);
   auto message = [&](const Vec3& via) {
     try {
       ve::lumen_centerline_via(m, g, {{1, 2, 4}, via, {18, 2, 4}}, {}, "bars.nrrd");
