@@ -23,7 +23,6 @@
 set -euo pipefail
 source "$(dirname "$0")/common.sh"  # here, build, results; usage, die, common_option, publish, stamp
 work=${TMPDIR:-/tmp}/ve-bench-scale
-results=$here/scripts/results
 peers=/work/shared/peers/render
 clinical=0
 with_peers=1
@@ -36,7 +35,6 @@ while [[ $# -gt 0 ]]; do
     --samples) fly_samples=$2; shift ;;
     --repeats) repeats=$2; shift ;;
     --work) work=$2; shift ;;
-    --results) results=$2; shift ;;
     --peers) peers=$2; shift ;;
     *) common_option "$@"; shift $((used - 1)) ;;
   esac
@@ -56,8 +54,8 @@ markers=$here/testdata/chest-cta/aorta-markers-hand.json
 env_file=$work/env.txt
 {
   echo "date: $(date -u '+%Y-%m-%d %H:%M UTC')"
-  echo "commit: $(git -C "$here" rev-parse --short HEAD 2>/dev/null || echo unknown)$(git -C "$here" diff --quiet 2>/dev/null || echo ' (with local changes)')"
-  echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'), $(free -g | awk '/Mem:/ {print $2}') GB"
+  echo "commit: $(commit_id)"
+  echo "machine: $(machine)"
   echo "load at start: $(cut -d' ' -f1-3 /proc/loadavg)"
   echo "flythrough samples: $fly_samples"
   echo "runs a step (the median kept; flythrough.sh once): $repeats"

@@ -48,10 +48,15 @@ machine() {
   printf '%s cores, %s, %s GiB' "$(nproc)" "${cpu:-unknown CPU}" "$(awk '/^MemTotal/ { printf "%d", $2 / 1048576 }' /proc/meminfo)"
 }
 
+# The commit measured, marked when the checkout's tracked files differ from it.
+commit_id() {
+  printf '%s%s' "$(git -C "$here" rev-parse --short HEAD 2>/dev/null || echo unknown)" \
+    "$(git -C "$here" diff --quiet 2>/dev/null || echo ' (with local changes)')"
+}
+
 # The line that dates a result.
 stamp() {
-  printf 'date: %s, commit: %s, machine: %s\n' "$(date -u '+%Y-%m-%d %H:%M UTC')" \
-    "$(git -C "$here" rev-parse --short HEAD 2>/dev/null || echo unknown)" "$(machine)"
+  printf 'date: %s, commit: %s, machine: %s\n' "$(date -u '+%Y-%m-%d %H:%M UTC')" "$(commit_id)" "$(machine)"
 }
 
 # publish FILE [NAME]: FILE into $results as NAME (default its own name), through a temporary file and a rename; a

@@ -127,8 +127,10 @@ void close_holes(std::vector<uint8_t>& lumen, const Grid& g, const AxialFrame& f
 
 }  // namespace
 
-double stored_hounsfield_offset(const Volume& ct) {
-  const auto [lo, hi] = ct.value_range();
+namespace {
+
+// stored_hounsfield_offset for a scan whose value range the caller already has (one pass over the voxels fewer).
+double stored_hounsfield_offset(const Volume& ct, double lo, double hi) {
   if (lo < -200 || hi < 1500) return 0;
   int64_t tissue = 0, air = 0;
   visit_scalars(ct, [&](const auto* data) {
@@ -142,6 +144,13 @@ double stored_hounsfield_offset(const Volume& ct) {
   return static_cast<double>(tissue) >= 0.2 * n && static_cast<double>(air) >= 0.05 * n ? 1024.0 : 0.0;
 }
 
+}  // namespace
+
+double stored_hounsfield_offset(const Volume& ct) {
+  const auto [lo, hi] = ct.value_range();
+  return stored_hounsfield_offset(ct, lo, hi);
+}
+
 AirwaySegmentation segment_airway(const Volume& ct, const AirwayOptions& options, const std::string& file) {
   const Grid& g = ct.grid();
   if (g.voxel_count() <= 0) throw InputError(file, "the scan is empty");
@@ -150,7 +159,7 @@ AirwaySegmentation segment_airway(const Volume& ct, const AirwayOptions& options
   AirwaySegmentation out;
   // A scan whose values reach down to air in Hounsfield units, or the same stored without its rescale (1024 up);
   // otherwise display-windowed, air at its lowest value.
-  out.hounsfield_offset = lo <= -500 ? 0.0 : stored_hounsfield_offset(ct);
+  out.hounsfield_offset = lo <= -500 ? 0.0 : stored_hounsfield_offset(ct, lo, hi);
   out.hounsfield = lo <= -500 || out.hounsfield_offset != 0;
   const double hu = out.hounsfield_offset;
   const AirTest detect{out.hounsfield ? -900.0 + hu : lo + 0.01 * (hi - lo), out.hounsfield};
