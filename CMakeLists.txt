@@ -85,10 +85,11 @@ find_library(GDCM_COMMON gdcmCommon REQUIRED)
 # lib/ holds one folder per pipeline stage; a stage may use only the stages it names here, so that the
 # dependencies run one way (lib/README.md). lib/stage_order.cmake refuses, at configure time and again as a test,
 # any #include that runs against this table, and each stage's library links only these.
-set(VE_STAGES core io segment octree path render compare)
+set(VE_STAGES core io segment scene octree path render compare)
 set(VE_STAGE_DEPS_core "")
 set(VE_STAGE_DEPS_io core)
 set(VE_STAGE_DEPS_segment core io)
+set(VE_STAGE_DEPS_scene core io segment)
 set(VE_STAGE_DEPS_octree core io)
 set(VE_STAGE_DEPS_path core io segment)
 set(VE_STAGE_DEPS_render core io octree path)

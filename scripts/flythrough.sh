@@ -2,12 +2,14 @@
 # A fly-through of any chest CT, with no per-scan code: the airway found and segmented, a camera path down it, the
 # background objects, the octree, the render, a contact sheet and a video (ffmpeg).
 #
-#   scripts/flythrough.sh --ct SCAN [--segmentation SEG [--structures a,b,...] [--ml]] [--to carina|left|right|
-#                         end|X,Y,Z] [--return] [--frames N] [--size WxH] [--output DIR] [--build DIR] [--threads T]
-#                         [--samples 1|4|9|16] [--mpr] [--demo]
+#   scripts/flythrough.sh --ct SCAN [--segmentation SEG [--structures a,b,...] [--ml]] [--target-object NAME]
+#                         [--to carina|left|right|end|X,Y,Z] [--return] [--frames N] [--size WxH] [--output DIR]
+#                         [--build DIR] [--threads T] [--samples 1|4|9|16] [--mpr] [--demo]
 #
 # SCAN: a volume file (NIfTI, NRRD, MetaImage) or a DICOM series folder. SEG: the background objects from a
-# segmentation made elsewhere, with its names and colours (vesegment import), instead of competitive growing.
+# segmentation made elsewhere, with its names and colours, instead of the default objects (vesegment scene chooses
+# every object and level and says why in scene-report.json). --target-object: the lesion drawn even where others hide
+# it, with its distances in stats.json.
 # --demo: the bundled chest-cta, 24 frames of 384x384 (what `make demo` runs). --samples: rays a pixel, for frames
 # meant to be watched (4 by default: the rotated grid; verender --help). Outputs in --output (default
 # out/flythrough): airway.nrrd and airway.json (the landmarks), path.json, scene-labels.nrrd, scene.veoct, both.json
@@ -34,7 +36,7 @@ while [[ $# -gt 0 ]]; do
     --ct) ct=$2; shift ;;
     --to) to=$2; shift ;;
     --return) back=(--return) ;;
-    --segmentation|--structures) scene_args+=("$1" "$2"); shift ;;
+    --segmentation|--structures|--target-object) scene_args+=("$1" "$2"); shift ;;
     --ml) scene_args+=(--ml) ;;
     --output) out=$2; shift ;;
     --frames) frames=$2; shift ;;

@@ -201,6 +201,20 @@ int main(int argc, char** argv) {
       j["name"] = s.name;
       return j;
     };
+    // The target lesion (a surface's "target": true): where it lies from the eye and from the wall, and whether the
+    // view's centre ray passes through it (render/renderer.h, FrameStats::Target); null distances where not in view.
+    const int target_surface = scene.target_surface();
+    auto target_json = [&](const ve::FrameStats& st) {
+      const auto& t = st.target;
+      auto mm = [](float v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+      return nlohmann::json{{"name", scene.surfaces[static_cast<std::size_t>(target_surface)].name},
+                            {"pixels", t.pixels},
+                            {"hidden_pixels", t.hidden_pixels},
+                            {"nearest", {{"eye_mm", mm(t.nearest_eye_mm)}, {"wall_mm", mm(t.nearest_wall_mm)},
+                                         {"x", t.nearest_x}, {"y", t.nearest_y}}},
+                            {"centre_ray_hits", t.centre_hit},
+                            {"centre", {{"eye_mm", mm(t.centre_eye_mm)}, {"wall_mm", mm(t.centre_wall_mm)}}}};
+    };
     // Per surface: its pixels, and for a masked object those whose crossing its label boundary made.
     auto surface_json = [&](const ve::FrameStats& st) {
       nlohmann::json list = nlohmann::json::array();
@@ -265,6 +279,7 @@ int main(int argc, char** argv) {
                                    {"surfaces", surface_json(st)},
                                    {"behind_wall", behind_wall_json(st)}};
         if (!frame_coverage.is_null()) frame_stats["coverage"] = frame_coverage;
+        if (target_surface >= 0) frame_stats["target_object"] = target_json(st);
         extras.frame(f, img, frame_stats);
         stats["frames"].push_back(std::move(frame_stats));
         ++done;

@@ -452,6 +452,7 @@ int main(int argc, char** argv) {
   const auto airway = add_airway_commands(app);
   const auto evaluation = add_evaluation_commands(app);
   const auto import = add_import_commands(app);
+  const auto scene = add_scene_commands(app);
 
   return ve::run_tool(app, argc, argv, [&] {
     if (grow->parsed()) run_grow(ga);
@@ -462,5 +463,6 @@ int main(int argc, char** argv) {
     airway();
     evaluation();
     import();
+    scene();
   });
 }

@@ -66,6 +66,10 @@ struct PixelState {
   uint8_t terminated;
   uint8_t crossed_wall;  // a semi-transparent surface was composited here, at wall_t
   float wall_t;          // mm along the ray
+  // With the scene's wall_opening: the colour with the wall closed (opaque) at this pixel, and how far it opens
+  // (1 for an opaque object within reach behind it, 0 for none), before the frame's soft edge.
+  float closed_rgb[3];
+  float openness;
 };
 
 // One per render thread, on cache lines of its own: the counters below change with every local ray.
@@ -167,6 +171,11 @@ struct Renderer::Impl {
   bool depth_cue = false, tint = false;
   float cue_near = 0, cue_scale = 0, background[3] = {0, 0, 0};
   float tint_far = 0, tint_scale = 0, tint_color[3] = {0, 0, 0};
+  // The wall's opening: o = 1 - smoothstep over [reach, reach + fade] of the distance behind the wall; the frame's
+  // openness image and its blur's scratch.
+  bool wall_opening = false;
+  float opening_reach = 0, opening_fade = 1;
+  std::vector<float> openness, openness_blur;
   // The other samples' frames (RenderOptions::samples), and the sum of the samples' colours.
   FrameImages sample_images;
   std::vector<uint16_t> sample_sums;
@@ -183,6 +192,18 @@ struct Renderer::Impl {
   // A tile's buffers are cleared and its colours composed by the thread that renders it, not in a serial pass.
   void clear_tile(const PixelRect& rect, FrameImages& out);
   int64_t finish_tile(const PixelRect& rect, FrameImages& out);
+  // The wall's opening across the frame: the openness blurred over a few pixels, so that the wall opens with a soft
+  // edge around what lies behind it, then each wall pixel's colour between its closed and open composite.
+  void resolve_wall_opening(FrameImages& out);
+  // The target (Scene::target_surface): its own runtime, cast in a pass of its own after the frame's so that nothing
+  // in front culls it (render/README.md, "The target"); the wall crossings of the frame's centre pass it is measured
+  // against; its pass's images.
+  int target_index = -1;
+  std::vector<detail::SurfaceRuntime> target_runtime;
+  std::vector<float> centre_wall_t;
+  FrameImages target_images;
+  void init_surface(detail::SurfaceRuntime& r, const Surface& s, const std::string& path);
+  void render_target(const CameraFrame& camera, FrameImages& out, FrameStats& st);
 };
 
 }  // namespace ve

@@ -35,6 +35,15 @@ using detail::PixelState;
 using detail::Scratch;
 using detail::SurfaceRuntime;
 
+// The wall's soft edge around an opening: a box filter of this share of the image's larger side on either side of a
+// pixel (2.5 pixels at 512, rounded to 3): wide enough that no staircase of the object's silhouette shows in the wall,
+// narrow enough that the wall stays closed a few pixels away from it.
+constexpr double kWallOpeningSoftEdge = 0.005;
+// The target's x-ray where something hides it: this much of its own shaded colour over what hides it; its outline is
+// drawn in full. A target hit within this distance (mm) behind the frame's opaque hit is the hit itself.
+constexpr float kTargetXrayOpacity = 0.45f;
+constexpr float kTargetDepthTolerance = 0.05f;
+
 void Renderer::Impl::clear_tile(const PixelRect& rect, FrameImages& out) {
   const int w = rect.x1 - rect.x0;
   for (int y = rect.y0; y < rect.y1; ++y) {
@@ -69,6 +78,101 @@ int64_t Renderer::Impl::finish_tile(const PixelRect& rect, FrameImages& out) {
   return hit;
 }
 
+void Renderer::Impl::resolve_wall_opening(FrameImages& out) {
+  const int w = frame.width, h = frame.height;
+  const std::size_t np = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
+  openness.resize(np);
+  openness_blur.resize(np);
+  for (std::size_t i = 0; i < np; ++i) openness[i] = pixels[i].crossed_wall ? pixels[i].openness : 0.f;
+  // A box filter along x, then along y, by running sums: a tent-free ramp across the edge, a few operations a pixel.
+  const int r = std::max(1, static_cast<int>(std::lround(kWallOpeningSoftEdge * std::max(w, h))));
+  auto box = [&](const std::vector<float>& in, std::vector<float>& result, int n, int lines, std::size_t step,
+                 std::size_t line_step) {
+    for (int l = 0; l < lines; ++l) {
+      const std::size_t base = static_cast<std::size_t>(l) * line_step;
+      float sum = 0;
+      int count = 0;
+      for (int i = 0; i < std::min(r, n); ++i) sum += in[base + static_cast<std::size_t>(i) * step], ++count;
+      for (int i = 0; i < n; ++i) {
+        if (i + r < n) sum += in[base + static_cast<std::size_t>(i + r) * step], ++count;
+        if (i - r - 1 >= 0) sum -= in[base + static_cast<std::size_t>(i - r - 1) * step], --count;
+        result[base + static_cast<std::size_t>(i) * step] = sum / static_cast<float>(count);
+      }
+    }
+  };
+  box(openness, openness_blur, w, h, 1, static_cast<std::size_t>(w));
+  box(openness_blur, openness, h, w, static_cast<std::size_t>(w), 1);
+  const auto& bg = scene.background;
+  for (std::size_t i = 0; i < np; ++i) {
+    const PixelState& p = pixels[i];
+    if (!p.crossed_wall) continue;
+    const float o = std::clamp(openness[i], 0.f, 1.f);
+    for (int c = 0; c < 3; ++c) {
+      const float open = p.rgb[c] + (1 - p.alpha) * bg[static_cast<std::size_t>(c)];
+      const float v = std::clamp(p.closed_rgb[c] * (1 - o) + open * o, 0.f, 1.f);
+      out.rgb[3 * i + static_cast<std::size_t>(c)] = static_cast<uint8_t>(v * 255.f + 0.5f);
+    }
+  }
+}
+
+void Renderer::Impl::render_target(const CameraFrame& camera, FrameImages& out, FrameStats& st) {
+  const int w = out.width, h = out.height;
+  const std::size_t np = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
+  // The target alone, opaque, with no wall to open and nothing to tint: its pass finds it wherever it lies in view.
+  std::swap(surfaces, target_runtime);
+  const bool opening = wall_opening, tinted = tint;
+  wall_opening = tint = false;
+  target_images.width = w;
+  target_images.height = h;
+  const FrameStats pass = render_pass(camera, target_images, options.pixel_offset[0], options.pixel_offset[1]);
+  std::swap(surfaces, target_runtime);
+  wall_opening = opening;
+  tint = tinted;
+  st.local_rays += pass.local_rays;
+  st.ray_packets += pass.ray_packets;
+  st.macro_cells_rasterized += pass.macro_cells_rasterized;
+  ++st.passes;
+  st.pixel_rays += pass.pixel_rays;
+
+  FrameStats::Target& tg = st.target;
+  tg.present = true;
+  tg.nearest_eye_mm = tg.nearest_wall_mm = tg.centre_eye_mm = tg.centre_wall_mm = std::numeric_limits<float>::infinity();
+  const std::vector<float>& td = target_images.depth;
+  auto on_target = [&](int x, int y) {
+    return x >= 0 && y >= 0 && x < w && y < h && std::isfinite(td[static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x)]);
+  };
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x);
+      const float t = td[i];
+      if (!std::isfinite(t)) continue;
+      ++tg.pixels;
+      // Hidden by an opaque hit in front of it, or by the wall where it stays closed.
+      const bool hidden = out.depth[i] < t - kTargetDepthTolerance ||
+                          (wall_opening && std::isfinite(centre_wall_t[i]) && openness.size() == np && openness[i] < 0.5f);
+      tg.hidden_pixels += hidden;
+      if (t < tg.nearest_eye_mm) {
+        tg.nearest_eye_mm = t;
+        tg.nearest_wall_mm = t - centre_wall_t[i];
+        tg.nearest_x = x;
+        tg.nearest_y = y;
+      }
+      // An x-ray of the target where it is hidden, and its outline everywhere, as navigation systems draw theirs.
+      const bool outline = !on_target(x - 1, y) || !on_target(x + 1, y) || !on_target(x, y - 1) || !on_target(x, y + 1);
+      const float a = outline ? 1.f : hidden ? kTargetXrayOpacity : 0.f;
+      for (int c = 0; c < 3; ++c) {
+        uint8_t& v = out.rgb[3 * i + static_cast<std::size_t>(c)];
+        v = static_cast<uint8_t>(std::lround(v * (1 - a) + target_images.rgb[3 * i + static_cast<std::size_t>(c)] * a));
+      }
+    }
+  const std::size_t centre = static_cast<std::size_t>(h / 2) * static_cast<std::size_t>(w) + static_cast<std::size_t>(w / 2);
+  tg.centre_hit = std::isfinite(td[centre]);
+  if (tg.centre_hit) {
+    tg.centre_eye_mm = td[centre];
+    tg.centre_wall_mm = td[centre] - centre_wall_t[centre];
+  }
+}
+
 void Renderer::Impl::setup_scene(const Scene& sc, const std::string& path) {
   scene = sc;
   specular_lut.resize(kLut);
@@ -87,47 +191,62 @@ void Renderer::Impl::setup_scene(const Scene& sc, const std::string& path) {
     tint_scale = 1.0f / (sc.behind_wall_tint->far_mm - sc.behind_wall_tint->near_mm);
     for (int c = 0; c < 3; ++c) tint_color[c] = sc.behind_wall_tint->color[static_cast<std::size_t>(c)];
   }
+  wall_opening = sc.wall_opening.has_value();
+  if (wall_opening) {
+    opening_reach = sc.wall_opening->reach_mm;
+    opening_fade = sc.wall_opening->fade_mm;
+  }
   surfaces.clear();
   surfaces.resize(sc.surfaces.size());
   const int n = octree.macro_cell();
   words_per_cell = (n * n * n + 63) / 64;
-  for (std::size_t i = 0; i < sc.surfaces.size(); ++i) {
-    const Surface& s = sc.surfaces[i];
-    SurfaceRuntime& r = surfaces[i];
-    r.threshold = static_cast<float>(s.threshold);
-    if (s.object != 0) {
-      r.tree = octree.object(s.object);
-      if (!r.tree)
-        throw InputError(path, "surface \"" + s.name + "\": object " + std::to_string(s.object) +
-                                   " is not in the octree (build it with --labels holding that label)");
-      if (r.tree->field.kind != FieldKind::Volume && !labels)
-        throw InputError(path, "surface \"" + s.name + "\" needs --labels");
-      r.view = make_field_view(r.tree->field);
-      // Below the floor the object's field would show voxels outside the object (see object_field.h).
-      r.threshold = std::max(r.threshold, static_cast<float>(r.tree->field.floor));
-      r.slots = r.tree->nodes.size();
-    } else {
-      r.slots = static_cast<std::size_t>(octree.levels()[0].count());
-    }
-    for (int c = 0; c < 3; ++c) r.color[c] = s.color[static_cast<std::size_t>(c)];
-    r.opacity = s.opacity;
-    r.opaque = s.opaque();
-    r.opacity_lut.clear();
-    if (s.view_opacity && !r.opaque) {
-      // On the grid of |n . v| that shade() indexes the specular table with.
-      const ViewOpacity& v = *s.view_opacity;
-      r.opacity_lut.resize(kLut);
-      for (int i = 0; i < kLut; ++i)
-        r.opacity_lut[static_cast<std::size_t>(i)] =
-            v.facing + (v.edge - v.facing) * std::pow(1.0f - static_cast<float>(i) / (kLut - 1), v.exponent);
-    }
-    r.object_id = static_cast<uint16_t>(s.object);
-    r.state.reset(new std::atomic<uint8_t>[r.slots]());
-    r.entries.reset(new detail::CellEntry[r.slots]);
-    r.bits.reset(new uint64_t[r.slots * static_cast<std::size_t>(words_per_cell)]);
-    r.subcells.reset(new std::unique_ptr<uint64_t[]>[r.slots]);
-    r.centre_gradients.reset(new std::unique_ptr<float[]>[r.slots]);
+  for (std::size_t i = 0; i < sc.surfaces.size(); ++i) init_surface(surfaces[i], sc.surfaces[i], path);
+  target_index = sc.target_surface();
+  target_runtime.clear();
+  if (target_index >= 0) {
+    // Cast alone and opaque: the target's pass needs its own caches, and no surface in front to cull it.
+    target_runtime.resize(1);
+    init_surface(target_runtime[0], sc.surfaces[static_cast<std::size_t>(target_index)], path);
+    target_runtime[0].opaque = true;
+    target_runtime[0].opacity = 1;
+    target_runtime[0].opacity_lut.clear();
   }
+}
+
+void Renderer::Impl::init_surface(SurfaceRuntime& r, const Surface& s, const std::string& path) {
+  r.threshold = static_cast<float>(s.threshold);
+  if (s.object != 0) {
+    r.tree = octree.object(s.object);
+    if (!r.tree)
+      throw InputError(path, "surface \"" + s.name + "\": object " + std::to_string(s.object) +
+                                 " is not in the octree (build it with --labels holding that label)");
+    if (r.tree->field.kind != FieldKind::Volume && !labels)
+      throw InputError(path, "surface \"" + s.name + "\" needs --labels");
+    r.view = make_field_view(r.tree->field);
+    // Below the floor the object's field would show voxels outside the object (see object_field.h).
+    r.threshold = std::max(r.threshold, static_cast<float>(r.tree->field.floor));
+    r.slots = r.tree->nodes.size();
+  } else {
+    r.slots = static_cast<std::size_t>(octree.levels()[0].count());
+  }
+  for (int c = 0; c < 3; ++c) r.color[c] = s.color[static_cast<std::size_t>(c)];
+  r.opacity = s.opacity;
+  r.opaque = s.opaque();
+  r.opacity_lut.clear();
+  if (s.view_opacity && !r.opaque) {
+    // On the grid of |n . v| that shade() indexes the specular table with.
+    const ViewOpacity& v = *s.view_opacity;
+    r.opacity_lut.resize(kLut);
+    for (int i = 0; i < kLut; ++i)
+      r.opacity_lut[static_cast<std::size_t>(i)] =
+          v.facing + (v.edge - v.facing) * std::pow(1.0f - static_cast<float>(i) / (kLut - 1), v.exponent);
+  }
+  r.object_id = static_cast<uint16_t>(s.object);
+  r.state.reset(new std::atomic<uint8_t>[r.slots]());
+  r.entries.reset(new detail::CellEntry[r.slots]);
+  r.bits.reset(new uint64_t[r.slots * static_cast<std::size_t>(words_per_cell)]);
+  r.subcells.reset(new std::unique_ptr<uint64_t[]>[r.slots]);
+  r.centre_gradients.reset(new std::unique_ptr<float[]>[r.slots]);
 }
 
 template <class T, class L>
@@ -217,6 +336,12 @@ FrameStats Renderer::Impl::render(const CameraFrame& camera, FrameImages& out) {
   if (!(std::abs(ox) <= 0.5 && std::abs(oy) <= 0.5))
     throw std::invalid_argument("render: pixel_offset must lie within [-0.5, 0.5]");
   FrameStats st = render_pass(camera, out, ox, oy);
+  if (target_index >= 0) {
+    // The centre pass's wall crossings, before the other passes reuse the pixels' state.
+    centre_wall_t.resize(pixels.size());
+    for (std::size_t i = 0; i < pixels.size(); ++i)
+      centre_wall_t[i] = pixels[i].crossed_wall ? pixels[i].wall_t : std::numeric_limits<float>::infinity();
+  }
   if (pattern.size() > 1) {
     const std::size_t values = out.rgb.size();
     sample_sums.assign(values, 0);
@@ -244,8 +369,9 @@ FrameStats Renderer::Impl::render(const CameraFrame& camera, FrameImages& out) {
     st.samples = static_cast<int>(n);
     st.passes = static_cast<int>(n) + (centre_sampled ? 0 : 1);
     st.pixel_rays = static_cast<int64_t>(out.depth.size()) * st.passes;
-    st.local_rays_per_pixel = static_cast<double>(st.local_rays) / static_cast<double>(out.depth.size());
   }
+  if (target_index >= 0) render_target(camera, out, st);
+  st.local_rays_per_pixel = static_cast<double>(st.local_rays) / static_cast<double>(out.depth.size());
   st.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   st.cpu_ms = cpu_now() - cpu0;
   return st;
@@ -325,6 +451,8 @@ FrameStats Renderer::Impl::render_pass(const CameraFrame& camera, FrameImages& o
     case ScalarType::Float32: dispatch_labels(float{}); break;
     default: throw std::invalid_argument("render: unsupported scan type");
   }
+
+  if (wall_opening) resolve_wall_opening(out);
 
   FrameStats st;
   st.nearest_behind_wall_mm = std::numeric_limits<float>::infinity();

@@ -112,6 +112,19 @@ struct FrameStats {
   // pass; the image's counters (pixels hit, surface pixels, behind-wall) are the centre ray's.
   int samples = 1, passes = 1;
   int64_t pixel_rays = 0;
+  // The scene's target (Surface::target), drawn even where other surfaces hide it. Its pixels, and those where
+  // something in front hides it (an opaque object, or the wall where it stays closed); its nearest point in view (mm
+  // along that pixel's ray from the eye, and from the pixel's wall crossing, +inf where the ray crosses no wall) and
+  // that pixel; and the view's centre ray (the pixel at width / 2, height / 2): whether it passes through the target,
+  // and then the same two distances along it. `present` is false when the scene has no target.
+  struct Target {
+    bool present = false;
+    int64_t pixels = 0, hidden_pixels = 0;
+    float nearest_eye_mm = 0, nearest_wall_mm = 0;
+    int nearest_x = -1, nearest_y = -1;
+    bool centre_hit = false;
+    float centre_eye_mm = 0, centre_wall_mm = 0;
+  } target;
 };
 
 class Renderer {

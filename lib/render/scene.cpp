@@ -49,7 +49,7 @@ static const nlohmann::json& object_at(const nlohmann::json& doc, const char* ke
 Scene parse_scene(const std::string& text, const std::string& path) {
   const auto doc = parse_json_text(text, path);
   if (!doc.is_object()) throw InputError(path, "scene must be a JSON object");
-  json_reject_unknown_keys(doc, {"surfaces", "background", "light", "depth_cue", "behind_wall_tint"}, path, "");
+  json_reject_unknown_keys(doc, {"surfaces", "background", "light", "depth_cue", "behind_wall_tint", "wall_opening"}, path, "");
   Scene s;
   const auto& list = json_require(doc, "surfaces", path);
   if (!list.is_array() || list.empty()) throw InputError(path, "\"surfaces\" must be a non-empty array");
@@ -58,7 +58,7 @@ Scene parse_scene(const std::string& text, const std::string& path) {
     const std::string where = "surfaces[" + std::to_string(i) + "]";
     const auto& e = list[i];
     if (!e.is_object()) throw InputError(path, where + " must be an object");
-    json_reject_unknown_keys(e, {"name", "object", "threshold", "color", "opacity"}, path, where);
+    json_reject_unknown_keys(e, {"name", "object", "threshold", "color", "opacity", "target"}, path, where);
     Surface f;
     f.name = e.contains("name") ? json_string(e, "name", path, where) : where;
     const double object = e.contains("object") ? json_number(e, "object", path, where) : 0.0;
@@ -84,8 +84,15 @@ Scene parse_scene(const std::string& text, const std::string& path) {
       if (!(o > 0 && o <= 1)) throw InputError(path, where + ".opacity must be in (0, 1]");
       f.opacity = static_cast<float>(o);
     }
+    if (e.contains("target")) {
+      if (!e["target"].is_boolean()) throw InputError(path, where + ".target must be true or false");
+      f.target = e["target"].get<bool>();
+    }
     s.surfaces.push_back(f);
   }
+  int targets = 0;
+  for (const auto& f : s.surfaces) targets += f.target;
+  if (targets > 1) throw InputError(path, "at most one surface may be the target");
   if (doc.contains("background")) s.background = color_of(doc, "background", path, "");
   if (doc.contains("light")) {
     const auto& l = doc["light"];
@@ -117,7 +124,21 @@ Scene parse_scene(const std::string& text, const std::string& path) {
     distances_of(d, path, "behind_wall_tint", tint.near_mm, tint.far_mm);
     s.behind_wall_tint = tint;
   }
+  if (doc.contains("wall_opening")) {
+    const auto& d = object_at(doc, "wall_opening", path, "wall_opening");
+    json_reject_unknown_keys(d, {"reach_mm", "fade_mm"}, path, "wall_opening");
+    WallOpening w;
+    w.reach_mm = number_in(d, "reach_mm", 0, 1e6, path, "wall_opening");
+    w.fade_mm = number_in(d, "fade_mm", 0.01, 1e6, path, "wall_opening");
+    s.wall_opening = w;
+  }
   return s;
+}
+
+int Scene::target_surface() const {
+  for (std::size_t i = 0; i < surfaces.size(); ++i)
+    if (surfaces[i].target) return static_cast<int>(i);
+  return -1;
 }
 
 Scene read_scene(const std::string& path) { return parse_scene(read_json_file(path).dump(), path); }

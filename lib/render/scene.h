@@ -23,6 +23,9 @@ struct Surface {
   std::array<float, 3> color{1, 1, 1};
   float opacity = 1;  // constant opacity: 1 opaque; below 1 composited front to back and the ray goes on
   std::optional<ViewOpacity> view_opacity;  // replaces `opacity` when set
+  // The target (a lesion to reach): drawn even where other surfaces hide it, as navigation systems draw theirs, and
+  // measured from the eye and the wall in each frame's stats. At most one surface of a scene.
+  bool target = false;
   // An opaque surface ends its pixels' rays; every other one is composited at its first crossing (the "wall").
   bool opaque() const { return view_opacity ? view_opacity->facing >= 1 && view_opacity->edge >= 1 : opacity >= 1; }
 };
@@ -45,6 +48,13 @@ struct BehindWallTint {
   float near_mm = 5, far_mm = 20;
 };
 
+// The wall (the first semi-transparent surface a ray crosses) is semi-transparent only where an opaque object lies
+// behind it within reach_mm along the ray; from reach_mm it closes over fade_mm into a lit, opaque surface, and an
+// opened pixel's neighbourhood opens with it (a soft edge, not a hole cut into the wall).
+struct WallOpening {
+  float reach_mm = 30, fade_mm = 10;
+};
+
 struct Scene {
   static constexpr std::size_t kMaxSurfaces = 16;
   std::vector<Surface> surfaces;
@@ -52,13 +62,16 @@ struct Scene {
   Light light;
   std::optional<DepthCue> depth_cue;
   std::optional<BehindWallTint> behind_wall_tint;
+  std::optional<WallOpening> wall_opening;
+  int target_surface() const;  // the index of the target surface, or -1
 };
 
 // {"surfaces": [{"name": "airway wall", "object": 0, "threshold": -500, "color": [1, 0.85, 0.75],
 //   "opacity": {"facing": 0.1, "edge": 0.8, "exponent": 2}}, {..., "opacity": 1}], "background": [0, 0, 0],
 //  "light": {"ambient": 0.12, "diffuse": 0.78, "specular": 0.25, "shininess": 24},
 //  "depth_cue": {"near_mm": 5, "far_mm": 120},
-//  "behind_wall_tint": {"color": [1, 0, 0], "near_mm": 5, "far_mm": 20}}
+//  "behind_wall_tint": {"color": [1, 0, 0], "near_mm": 5, "far_mm": 20},
+//  "wall_opening": {"reach_mm": 30, "fade_mm": 10}}; a surface's "target": true makes it the target.
 // Validated: 1 to 16 surfaces, colours in [0,1], a plain opacity in (0,1], view-dependent facing and edge in [0,1]
 // (not both 0) and exponent in [0.1, 64], distances 0 <= near_mm < far_mm <= 1e6, finite numbers.
 Scene read_scene(const std::string& path);

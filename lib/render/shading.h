@@ -77,6 +77,10 @@ inline bool Engine<T, L>::composite(int px, SurfaceRuntime& s, int sidx, float t
       scratch->nearest_behind_wall_pixel = px;
       scratch->nearest_behind_wall_surface = sidx;
     }
+    if (R.wall_opening) {
+      const float u = std::clamp((behind - R.opening_reach) / R.opening_fade, 0.f, 1.f);
+      p.openness = 1 - u * u * (3 - 2 * u);
+    }
     if (R.tint && behind < R.tint_far) {
       const float w = std::min(1.0f, (R.tint_far - behind) * R.tint_scale);
       for (int k = 0; k < 3; ++k) tinted[k] = s.color[k] * (1 - w) + R.tint_color[k] * w;
@@ -106,6 +110,9 @@ inline bool Engine<T, L>::composite(int px, SurfaceRuntime& s, int sidx, float t
   if (!opaque && !p.crossed_wall) {
     p.crossed_wall = 1;
     p.wall_t = t;
+    // Closed, the wall's own lit colour fills all that its opacity left for what lies behind it.
+    if (R.wall_opening)
+      for (int k = 0; k < 3; ++k) p.closed_rgb[k] = p.rgb[k] + (1 - p.alpha) * rgb[k];
   }
   if (out.ids[pi] == FrameImages::kNoObject) out.ids[pi] = s.object_id;
   if (!std::isfinite(out.depth[pi]) && (opaque || R.options.depth_any)) out.depth[pi] = t;

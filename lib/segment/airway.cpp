@@ -127,9 +127,6 @@ void close_holes(std::vector<uint8_t>& lumen, const Grid& g, const AxialFrame& f
 
 }  // namespace
 
-namespace {
-
-// stored_hounsfield_offset for a scan whose value range the caller already has (one pass over the voxels fewer).
 double stored_hounsfield_offset(const Volume& ct, double lo, double hi) {
   if (lo < -200 || hi < 1500) return 0;
   int64_t tissue = 0, air = 0;
@@ -143,8 +140,6 @@ double stored_hounsfield_offset(const Volume& ct, double lo, double hi) {
   const double n = static_cast<double>(ct.grid().voxel_count());
   return static_cast<double>(tissue) >= 0.2 * n && static_cast<double>(air) >= 0.05 * n ? 1024.0 : 0.0;
 }
-
-}  // namespace
 
 double stored_hounsfield_offset(const Volume& ct) {
   const auto [lo, hi] = ct.value_range();

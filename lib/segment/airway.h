@@ -62,6 +62,8 @@ struct AirwaySegmentation {
 // to 1500 or more, a fifth or more of the voxels at 900 to 1200 (fat to blood, less 1024) and a twentieth or more
 // below 300 (air and lung); else 0. A display-windowed scan (at most 255 here) is not taken for one.
 double stored_hounsfield_offset(const Volume& ct);
+// The same for a scan whose value range [lo, hi] the caller already has (one pass over the voxels fewer).
+double stored_hounsfield_offset(const Volume& ct, double lo, double hi);
 
 // Throws InputError("", "no trachea found in FILE: ...") when no slice run looks like a trachea, and
 // InputError(file, ...) for a seed outside the grid or not in air.

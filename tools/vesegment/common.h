@@ -138,5 +138,7 @@ std::function<void()> add_airway_commands(CLI::App& app);
 // import: segmentations made elsewhere (3D Slicer, TotalSegmentator, label map and names) into a scene's labels
 // (import.cpp).
 std::function<void()> add_import_commands(CLI::App& app);
+// scene: the fly-through's scene, its objects' levels and cues (scene.cpp).
+std::function<void()> add_scene_commands(CLI::App& app);
 
 }  // namespace vesegment
