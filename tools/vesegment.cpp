@@ -1,6 +1,7 @@
 // vesegment: the preprocessing of the paper's section 4. Objects brighter than their surroundings are grown from a
 // threshold that is lowered until they collide; other objects are cut out by a watershed, from markers where no
 // gradient separates them; artificial iso-surfaces make those renderable; several runs merge into one scene.
+#include "scene/value_quantiles.h"
 #include "vesegment/common.h"
 
 namespace {
@@ -24,39 +25,6 @@ struct GrowArgs {
   int connectivity = 6;
   int threads = 0;
 };
-
-// The median and 90th percentile of the scan over each label 1..labels, from histograms of 4096 bins over the
-// scan's range: what tells bone (cortex far above 600 HU) from contrast-filled blood in the report. One pass over
-// the scan for all labels (a pass a label cost more than the growing itself on a clinical-size scan).
-std::vector<std::pair<double, double>> value_percentiles(const ve::Volume& ct, const std::vector<uint16_t>& labels,
-                                                         uint32_t top_label) {
-  const auto range = ct.value_range();
-  const double lo = range.first, hi = range.second;  // not a structured binding: clang 14 cannot capture one
-  constexpr int kBins = 4096;
-  const double width = hi > lo ? (hi - lo) / kBins : 1.0;
-  std::vector<std::vector<int64_t>> hist(top_label + 1, std::vector<int64_t>(kBins, 0));
-  std::vector<int64_t> n(top_label + 1, 0);
-  ve::visit_scalars(ct, [&](const auto* p) {
-    for (std::size_t v = 0; v < labels.size(); ++v) {
-      const uint32_t l = labels[v];
-      if (l == 0 || l > top_label) continue;
-      ++hist[l][static_cast<std::size_t>(std::clamp(static_cast<int>((static_cast<double>(p[v]) - lo) / width), 0, kBins - 1))];
-      ++n[l];
-    }
-  });
-  std::vector<std::pair<double, double>> out(top_label + 1, {0.0, 0.0});
-  for (uint32_t l = 1; l <= top_label; ++l) {
-    auto at = [&](double q) {
-      int64_t sum = 0;
-      for (int b = 0; b < kBins; ++b)
-        if ((sum += hist[l][static_cast<std::size_t>(b)]) >= static_cast<int64_t>(std::ceil(q * static_cast<double>(n[l]))))
-          return lo + (b + 0.5) * width;
-      return hi;
-    };
-    if (n[l]) out[l] = {at(0.5), at(0.9)};
-  }
-  return out;
-}
 
 void run_grow(const GrowArgs& a) {
   ve::RunClock clock;
@@ -99,15 +67,14 @@ void run_grow(const GrowArgs& a) {
   const auto stats = ve::label_statistics(r.labels, ct.grid());
   uint32_t top_label = 0;
   for (const auto& ob : r.objects) top_label = std::max(top_label, ob.label);
-  const auto percentiles = value_percentiles(ct, r.labels, top_label);
+  const auto percentiles = ve::label_value_quantiles(ct, r.labels, top_label);
   for (const auto& ob : r.objects) {
     json j;
     for (const auto& s : stats)
       if (s.label == ob.label) j = ve::label_json(s, ct.grid());
     if (j.is_null()) j = {{"label", ob.label}, {"voxels", 0}};
-    const auto [p50, p90] = percentiles[ob.label];
-    j["value_median"] = p50;
-    j["value_p90"] = p90;
+    j["value_median"] = percentiles[ob.label].median;
+    j["value_p90"] = percentiles[ob.label].p90;
     j["start_voxels"] = ob.start_voxels;
     j["last_growth_threshold"] = ob.last_growth;
     // Why it stopped: still growing at --stop, or it met another object, or no voxel above the levels was left

@@ -409,3 +409,104 @@ TEST(SamplePattern, IsTheDocumentedOne) {
 
 }  // namespace
 }  // namespace ve
+
+namespace ve {
+namespace {
+
+// Pixels at least `margin` pixels from any pixel whose behind-wall state differs from their own: away from the soft
+// edge the wall's opening puts around what lies behind it.
+std::vector<char> away_from_edges(const FrameImages& img, int size, int margin) {
+  std::vector<char> ok(img.behind_wall.size(), 1);
+  for (int y = 0; y < size; ++y)
+    for (int x = 0; x < size; ++x) {
+      const bool behind = std::isfinite(img.behind_wall[static_cast<std::size_t>(y * size + x)]);
+      for (int dy = -margin; dy <= margin; ++dy)
+        for (int dx = -margin; dx <= margin; ++dx) {
+          const int xx = std::clamp(x + dx, 0, size - 1), yy = std::clamp(y + dy, 0, size - 1);
+          if (std::isfinite(img.behind_wall[static_cast<std::size_t>(yy * size + xx)]) != behind)
+            ok[static_cast<std::size_t>(y * size + x)] = 0;
+        }
+    }
+  return ok;
+}
+
+// The wall opens where an object lies within reach behind it (there the frame is the composite view's as before) and
+// is the lit, opaque wall everywhere else (there the frame is the opaque wall's).
+TEST_F(TubeAndSphere, TheWallOpensOnlyWhereAnObjectLiesWithinReachBehindIt) {
+  const auto before = render(v_, nullptr, t_, scene_, camera_, Method::Cell, Intersection::Exact, kSize);
+  Scene opening = scene_;
+  opening.wall_opening = WallOpening{30.0f, 10.0f};  // the sphere lies 5 to 12 mm behind the wall: within reach
+  const auto open = render(v_, nullptr, t_, opening, camera_, Method::Cell, Intersection::Exact, kSize);
+  Scene wall = one_surface(-500);
+  const auto opaque = render(v_, nullptr, t_, wall, camera_, Method::Cell, Intersection::Exact, kSize);
+  EXPECT_EQ(open.behind_wall, before.behind_wall);
+  const auto ok = away_from_edges(before, kSize, 2);
+  int behind = 0, closed = 0;
+  for (std::size_t i = 0; i < ok.size(); ++i) {
+    if (!ok[i] || !std::isfinite(opaque.depth[i])) continue;
+    const FrameImages& want = std::isfinite(before.behind_wall[i]) ? before : opaque;
+    (std::isfinite(before.behind_wall[i]) ? behind : closed) += 1;
+    for (int c = 0; c < 3; ++c) EXPECT_NEAR(channel(open, i, c), channel(want, i, c), 1) << "pixel " << i;
+  }
+  EXPECT_GT(behind, 200);
+  EXPECT_GT(closed, 1000);
+  // Out of reach (1 mm, closing by 2 mm), the sphere 5 mm or more behind the wall is hidden: the opaque wall's frame.
+  opening.wall_opening = WallOpening{1.0f, 1.0f};
+  const auto shut = render(v_, nullptr, t_, opening, camera_, Method::Cell, Intersection::Exact, kSize);
+  for (std::size_t i = 0; i < ok.size(); ++i) {
+    if (!std::isfinite(opaque.depth[i])) continue;
+    for (int c = 0; c < 3; ++c) EXPECT_NEAR(channel(shut, i, c), channel(opaque, i, c), 1) << "pixel " << i;
+  }
+}
+
+// The target: drawn where the wall hides it, and measured from the eye and from the wall against the analytic
+// distances along the centre ray (the pixel at size / 2, size / 2).
+TEST_F(TubeAndSphere, TheTargetIsDrawnWhereItIsHiddenAndMeasuredAlongTheCentreRay) {
+  const PixelCamera cam = make_pixel_camera(camera_, kSize, kSize);
+  const Vec3 d = cam.direction(kSize / 2, kSize / 2);
+  double miss = 0;
+  const double eye_to_sphere = sphere_entry(camera_.eye, d, sphere_centre_, sphere_radius_, miss);
+  ASSERT_LT(miss, sphere_radius_ - 0.5) << "the centre ray passes through the sphere";
+  Scene target = scene_;
+  target.surfaces[1].target = true;
+  FrameStats st;
+  const auto seen = render(v_, nullptr, t_, target, camera_, Method::Cell, Intersection::Exact, kSize, &st);
+  ASSERT_TRUE(st.target.present);
+  EXPECT_TRUE(st.target.centre_hit);
+  EXPECT_NEAR(st.target.centre_eye_mm, eye_to_sphere, 0.05);
+  EXPECT_NEAR(st.target.centre_wall_mm, analytic_behind(cam, kSize / 2, kSize / 2, 0.3), 0.05);
+  EXPECT_EQ(st.target.hidden_pixels, 0) << "seen through the semi-transparent wall, nothing hides it";
+  EXPECT_GT(st.target.pixels, 200);
+  EXPECT_LE(st.target.nearest_eye_mm, eye_to_sphere + 0.05);
+  // Behind an opaque wall the same target is all hidden, drawn as an x-ray where the plain frame shows only wall.
+  Scene hidden = target;
+  hidden.surfaces[0].opacity = 1;
+  Scene plain = hidden;
+  plain.surfaces[1].target = false;
+  FrameStats hs;
+  const auto xray = render(v_, nullptr, t_, hidden, camera_, Method::Cell, Intersection::Exact, kSize, &hs);
+  const auto wall_only = render(v_, nullptr, t_, plain, camera_, Method::Cell, Intersection::Exact, kSize);
+  EXPECT_EQ(hs.target.pixels, st.target.pixels);
+  EXPECT_EQ(hs.target.hidden_pixels, hs.target.pixels);
+  EXPECT_FALSE(std::isfinite(hs.target.centre_wall_mm)) << "an opaque wall is no wall crossing";
+  int changed = 0, interior = 0, same_elsewhere = 0;
+  for (int y = 0; y < kSize; ++y)
+    for (int x = 0; x < kSize; ++x) {
+      const std::size_t i = static_cast<std::size_t>(y * kSize + x);
+      double m = 0;
+      const bool on = !std::isnan(sphere_entry(camera_.eye, cam.direction(x, y), sphere_centre_, sphere_radius_, m));
+      const bool differs = xray.rgb[3 * i] != wall_only.rgb[3 * i] || xray.rgb[3 * i + 1] != wall_only.rgb[3 * i + 1] ||
+                           xray.rgb[3 * i + 2] != wall_only.rgb[3 * i + 2];
+      if (m < sphere_radius_ - 0.3) changed += differs, ++interior;
+      if (!on && m > sphere_radius_ + 0.3) {
+        EXPECT_FALSE(differs) << "pixel " << x << ", " << y << " lies off the target";
+        ++same_elsewhere;
+      }
+    }
+  EXPECT_EQ(changed, interior) << "every pixel well inside the target's silhouette shows it";
+  EXPECT_GT(interior, 200);
+  EXPECT_GT(same_elsewhere, kSize * kSize / 2);
+}
+
+}  // namespace
+}  // namespace ve
