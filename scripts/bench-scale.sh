@@ -124,19 +124,15 @@ PY
     --connectivity 26 --output "$out/grow.nrrd" --report "$out/grow.json"
   step "$scan" merge "$voxels" "$bin/vesegment" merge "$out/aorta.nrrd:1" "$out/grow.nrrd" "$out/airway.nrrd" \
     --output "$out/merged.nrrd"
-  step "$scan" vebuild-octree "$voxels" "$bin/vebuild-octree" --volume "$ct" --labels "$out/grow.nrrd" \
-    --macro-cell 4 --output "$out/scene.veoct"
+  # The fly-through's scene as vesegment scene makes it (its objects, levels and cues), not one written here.
+  step "$scan" scene "$voxels" "$bin/vesegment" scene --input "$ct" --airway "$out/airway.nrrd" --output-dir "$out/scene"
+  fields=()
+  [[ -f $out/scene/fields.json ]] && fields=(--fields "$out/scene/fields.json")
+  step "$scan" vebuild-octree "$voxels" "$bin/vebuild-octree" --volume "$ct" --labels "$out/scene/scene-labels.nrrd" \
+    "${fields[@]}" --macro-cell 4 --output "$out/scene.veoct"
   step "$scan" vepath "$voxels" "$bin/vepath" --airway "$out/airway.nrrd" --to end --frames 40 --output "$out/path.json"
-  cat >"$out/scene.json" <<'JSON'
-{"surfaces": [{"name": "airway wall", "object": 0, "threshold": -500, "color": [1, 0.85, 0.75],
-               "opacity": {"facing": 0.2, "edge": 0.9, "exponent": 1.5}},
-              {"name": "object 1", "object": 1, "threshold": 150, "color": [0.85, 0.12, 0.1]},
-              {"name": "object 2", "object": 2, "threshold": 150, "color": [0.2, 0.35, 0.9]},
-              {"name": "object 3", "object": 3, "threshold": 150, "color": [0.9, 0.8, 0.3]}],
- "background": [0, 0, 0]}
-JSON
-  step "$scan" verender "$voxels" "$bin/verender" --volume "$ct" --labels "$out/grow.nrrd" --octree "$out/scene.veoct" \
-    --scene "$out/scene.json" --camera "$out/path.json" --size 512x512 --threads 2 \
+  step "$scan" verender "$voxels" "$bin/verender" --volume "$ct" --labels "$out/scene/scene-labels.nrrd" --octree "$out/scene.veoct" \
+    --scene "$out/scene/both.json" --camera "$out/path.json" --size 512x512 --threads 2 \
     --output "$out/frames/frame_%04d.png" --stats "$out/stats.json"
   step "$scan" flythrough.sh "$voxels" "$here/scripts/flythrough.sh" --ct "$ct" --frames 100 --size 512x512 \
     --threads 2 --samples "$fly_samples" --build "$build" --output "$out/flythrough"

@@ -2,8 +2,8 @@
 # What the composite view's cues cost a frame, in instructions (callgrind, the same count on every run where a noisy
 # machine's timings differ by tens of per cent): the bench path's wall-over-objects scene as it was before them (the
 # wall at a constant opacity of 0.35, no cues; the distance behind the wall is always measured), then with
-# view-dependent opacity, depth cueing and the behind-wall tint one at a time, and all three (the scene
-# prepare-scene.sh now writes). Only Renderer::render is counted, 512x512, one thread. --baseline BIN adds a run of
+# view-dependent opacity, depth cueing, the behind-wall tint and the wall's opening one at a time, the first three
+# together (the composite view before the wall's opening), and all four (the scene vesegment scene writes). Only Renderer::render is counted, 512x512, one thread. --baseline BIN adds a run of
 # another verender (e.g. one built before the cues) on the constant-opacity scene.
 # Prints a Markdown table (also OUTPUT/composite-cost.md): instructions a frame, the ratio to the constant scene, local
 # rays per pixel.
@@ -44,7 +44,7 @@ trap 'rm -rf "$work"' EXIT
 import json, sys
 both, work = json.load(open(sys.argv[1])), sys.argv[2]
 wall = both["surfaces"][0]["opacity"]
-cues = {k: both.pop(k) for k in ("depth_cue", "behind_wall_tint") if k in both}
+cues = {k: both.pop(k) for k in ("depth_cue", "behind_wall_tint", "wall_opening") if k in both}
 both["surfaces"][0]["opacity"] = 0.35
 def write(name, opacity, **extra):
     s = json.loads(json.dumps(both))
@@ -55,6 +55,9 @@ write("constant", 0.35)
 write("view-opacity", wall)
 if "depth_cue" in cues: write("depth-cue", 0.35, depth_cue=cues["depth_cue"])
 if "behind_wall_tint" in cues: write("tint", 0.35, behind_wall_tint=cues["behind_wall_tint"])
+if "wall_opening" in cues:
+    write("opening", 0.35, wall_opening=cues["wall_opening"])
+    write("three", wall, **{k: v for k, v in cues.items() if k != "wall_opening"})
 write("all", wall, **cues)
 PY
 # Valgrind 3.19 tells its guest the CPU has RDTSCP but cannot run it, and libhwy (OpenImageIO's libjxl) times itself
@@ -65,7 +68,7 @@ if [[ $(ldd "$build/bin/verender") == *libhwy* ]]; then
   cc -shared -fPIC -O2 -o "$work/hwy-timer.so" "$work/hwy-timer.c"
   preload=(env "LD_PRELOAD=$work/hwy-timer.so")
 fi
-runs="constant view-opacity depth-cue tint all"
+runs="constant view-opacity depth-cue tint opening three all"
 [[ -n $baseline ]] && runs+=" baseline"
 count() {  # count NAME
   local name=$1 bin=$build/bin/verender scene=$work/$1.json
@@ -92,7 +95,9 @@ for p in "${pids[@]}"; do wait "$p"; done
 import json, os, re, sys
 work, out, frames, runs = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4].split()
 what = {"constant": "wall at a constant 0.35, no cues (before)", "view-opacity": "+ view-dependent opacity",
-        "depth-cue": "+ depth cueing", "tint": "+ behind-wall tint", "all": "all three (prepare-scene.sh's both.json)",
+        "depth-cue": "+ depth cueing", "tint": "+ behind-wall tint", "opening": "+ the wall's opening",
+        "three": "opacity, cueing and tint (the composite view before the wall's opening)",
+        "all": "all four (vesegment scene's both.json)",
         "baseline": "constant scene, --baseline verender"}
 def measured(name):
     total = None

@@ -88,10 +88,13 @@ int main(int argc, char** argv) {
   app.add_option("--behind-wall", behind_wall_pattern,
                  "Distance behind the wall (float EXR, mm along the ray from the first crossing of a semi-transparent "
                  "surface to the first opaque hit behind it, inf where there is none)");
-  app.add_option("--samples", samples,
+  std::string samples_text = "1";
+  app.add_option("--samples", samples_text,
                  "Rays a pixel, colour averaged (anti-aliasing for frames to watch): 1, 4 (rotated grid), 9 or 16 "
-                 "(regular grid); depth, ids, behind-wall and rays from the centre ray")
-      ->check(CLI::IsMember({1, 4, 9, 16}))->capture_default_str();
+                 "(regular grid), or adaptive: the centre ray, then the 4 of the rotated grid only where a pixel's "
+                 "neighbourhood shows another object, a depth step or a colour contrast; depth, ids, behind-wall and "
+                 "rays from the centre ray")
+      ->check(CLI::IsMember({"1", "4", "9", "16", "adaptive"}))->capture_default_str();
   app.add_option("--est", est, "Early scan line termination (section 5.2): on | off")->check(CLI::IsMember({"on", "off"}));
   app.add_option("--footprint", footprint, "Cast local rays only inside the projections of surface cells: on | off")
       ->check(CLI::IsMember({"on", "off"}));
@@ -166,6 +169,8 @@ int main(int argc, char** argv) {
     opt.est_min_pixels_per_cell = est_min_pixels;
     opt.hole_fill = hole_fill == "on";
     opt.packets = packets == "on";
+    opt.adaptive = samples_text == "adaptive";
+    samples = opt.adaptive ? 4 : std::stoi(samples_text);
     opt.samples = samples;
     ve::verender::CoverageRun coverage(coverage_options, scan, scene, path, inputs);
     coverage.prepare(opt);
@@ -187,6 +192,7 @@ int main(int argc, char** argv) {
     stats["est_min_pixels"] = opt.est_min_pixels_per_cell;
     stats["packets"] = opt.packets;
     stats["samples"] = samples;
+    stats["adaptive_samples"] = opt.adaptive;
     stats["sample_pattern"] = ve::sample_pattern(samples);
     extras.describe(stats);
     stats["frames"] = nlohmann::json::array();
@@ -270,6 +276,7 @@ int main(int argc, char** argv) {
                                    {"cpu_ms", st.cpu_ms},
                                    {"samples", st.samples},
                                    {"pixel_rays", st.pixel_rays},
+                                   {"sampled_pixels", st.sampled_pixels},
                                    {"local_rays_per_pixel", st.local_rays_per_pixel},
                                    {"ray_packets", st.ray_packets},
                                    {"macro_cells_rasterized", st.macro_cells_rasterized},

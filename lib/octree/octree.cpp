@@ -282,6 +282,12 @@ Octree Octree::build(const Volume& scan, const Volume* labels, std::vector<Objec
   for (const auto& o : objects)
     if (o.kind != FieldKind::Volume && !labels)
       throw std::invalid_argument("octree: object " + std::to_string(o.label) + " needs a label volume");
+  for (auto& o : objects)
+    if (o.kind == FieldKind::Volume && !o.floor_given) {
+      // An artificial field's lowest value, in its box or beyond it: every threshold above it means something (a
+      // floor left at 0 raised a level of -415 HU to 0).
+      o.floor = std::min(static_cast<double>(o.outside), o.field.value_range().first);
+    }
   std::vector<int> lut;
   for (std::size_t i = 0; i < objects.size(); ++i) {
     if (objects[i].kind == FieldKind::Volume) continue;

@@ -18,6 +18,7 @@ inline void Engine<T, L>::conventional_tile(const PixelRect& rect, Scratch& sc) 
   for (int y = rect.y0; y < rect.y1; ++y)
     for (int x = rect.x0; x < rect.x1; ++x) {
       const int px = y * F.width + x;
+      if (R.pass_mask && !(*R.pass_mask)[static_cast<std::size_t>(px)]) continue;
       PixelState& p = R.pixels[static_cast<std::size_t>(px)];
       const Ray<Real> ray = pixel_ray<Real>(x, y);
       const Ray<float> fray = pixel_ray<float>(x, y);

@@ -179,22 +179,30 @@ struct Renderer::Impl {
   // The other samples' frames (RenderOptions::samples), and the sum of the samples' colours.
   FrameImages sample_images;
   std::vector<uint16_t> sample_sums;
+  // RenderOptions::adaptive: the pixels a sample pass casts (null: all); and whether the pass is one of the samples'
+  // (after the frame's centre pass).
+  const std::vector<uint8_t>* pass_mask = nullptr;
+  bool sample_pass = false;
 
   Impl(const Volume& s, const Volume* l, const Octree& o, const RenderOptions& opt)
       : scan(s), labels(l), octree(o), options(opt) {}
 
   void setup_scene(const Scene& sc, const std::string& path);
   FrameStats render(const CameraFrame& camera, FrameImages& out);
+  void render_samples(const CameraFrame& camera, FrameImages& out, FrameStats& st,
+                      const std::vector<std::array<double, 2>>& pattern);
   // One pass: every pixel's ray through (x + shift_x, y + shift_y).
   FrameStats render_pass(const CameraFrame& camera, FrameImages& out, double shift_x, double shift_y);
   template <class T, class L>
   void render_tiles(FrameImages& out);
   // A tile's buffers are cleared and its colours composed by the thread that renders it, not in a serial pass.
   void clear_tile(const PixelRect& rect, FrameImages& out);
+  bool any_in_mask(const PixelRect& rect) const;  // a pixel of the rectangle is in pass_mask
   int64_t finish_tile(const PixelRect& rect, FrameImages& out);
   // The wall's opening across the frame: the openness blurred over a few pixels, so that the wall opens with a soft
   // edge around what lies behind it, then each wall pixel's colour between its closed and open composite.
   void resolve_wall_opening(FrameImages& out);
+  void blur_openness(int w, int h);
   // The target (Scene::target_surface): its own runtime, cast in a pass of its own after the frame's so that nothing
   // in front culls it (render/README.md, "The target"); the wall crossings of the frame's centre pass it is measured
   // against; its pass's images.

@@ -14,6 +14,19 @@ template <class T, class L>
 inline void Engine<T, L>::cell_tile(const PixelRect& rect, Scratch& sc, int32_t& open) {
   tile_rays(rect, sc);
   reset_open(rect, static_cast<int>(R.surfaces.size()), sc);
+  if (R.pass_mask) {
+    // A sample pass of adaptive anti-aliasing: the pixels that need no samples are finished before it starts, so
+    // occlusion culling leaves every macro-cell that covers none of the others.
+    for (int y = rect.y0; y < rect.y1; ++y)
+      for (int x = rect.x0; x < rect.x1; ++x) {
+        const std::size_t px = static_cast<std::size_t>(y * F.width + x);
+        if ((*R.pass_mask)[px]) continue;
+        R.pixels[px].terminated = 1;
+        close_pixel(sc, x, y, 0);
+        --open;
+      }
+    if (open == 0) return;
+  }
   Plane planes[5];
   tile_planes(rect, planes);
   uint32_t mask = 0;

@@ -14,6 +14,7 @@
 #include <time.h>
 
 #include "core/interrupt.h"
+#include "render/adaptive_samples.h"
 #include "render/frame_state.h"
 #include "render/tile_engine.h"
 // The tile engine's steps, in the order a tile goes through them.
@@ -43,6 +44,8 @@ constexpr double kWallOpeningSoftEdge = 0.005;
 // drawn in full. A target hit within this distance (mm) behind the frame's opaque hit is the hit itself.
 constexpr float kTargetXrayOpacity = 0.45f;
 constexpr float kTargetDepthTolerance = 0.05f;
+// The tile size of adaptive anti-aliasing's sample passes (pixels).
+constexpr int kAdaptiveSampleTile = 32;
 
 void Renderer::Impl::clear_tile(const PixelRect& rect, FrameImages& out) {
   const int w = rect.x1 - rect.x0;
@@ -55,6 +58,14 @@ void Renderer::Impl::clear_tile(const PixelRect& rect, FrameImages& out) {
     std::fill_n(&out.behind_wall[i], w, std::numeric_limits<float>::infinity());
     if (wall_surface >= 0) std::fill_n(&out.wall_cell[i], w, int64_t{-1});
   }
+}
+
+bool Renderer::Impl::any_in_mask(const PixelRect& rect) const {
+  for (int y = rect.y0; y < rect.y1; ++y) {
+    const auto row = pass_mask->begin() + static_cast<std::ptrdiff_t>(y) * frame.width;
+    if (std::find(row + rect.x0, row + rect.x1, uint8_t{1}) != row + rect.x1) return true;
+  }
+  return false;
 }
 
 // Composes the tile's colours over the background; returns its pixels with a hit.
@@ -81,10 +92,29 @@ int64_t Renderer::Impl::finish_tile(const PixelRect& rect, FrameImages& out) {
 void Renderer::Impl::resolve_wall_opening(FrameImages& out) {
   const int w = frame.width, h = frame.height;
   const std::size_t np = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
-  openness.resize(np);
-  openness_blur.resize(np);
-  for (std::size_t i = 0; i < np; ++i) openness[i] = pixels[i].crossed_wall ? pixels[i].openness : 0.f;
-  // A box filter along x, then along y, by running sums: a tent-free ramp across the edge, a few operations a pixel.
+  // The samples' passes take the centre pass's soft edge: it is a few pixels wide, and a fraction of a pixel's shift
+  // does not move it (nor, with adaptive samples, can a pass that casts only some pixels blur its own).
+  if (!sample_pass) {
+    openness.resize(np);
+    openness_blur.resize(np);
+    for (std::size_t i = 0; i < np; ++i) openness[i] = pixels[i].crossed_wall ? pixels[i].openness : 0.f;
+    blur_openness(w, h);
+  }
+  const auto& bg = scene.background;
+  for (std::size_t i = 0; i < np; ++i) {
+    const PixelState& p = pixels[i];
+    if (!p.crossed_wall || (pass_mask && !(*pass_mask)[i])) continue;
+    const float o = std::clamp(openness[i], 0.f, 1.f);
+    for (int c = 0; c < 3; ++c) {
+      const float open = p.rgb[c] + (1 - p.alpha) * bg[static_cast<std::size_t>(c)];
+      const float v = std::clamp(p.closed_rgb[c] * (1 - o) + open * o, 0.f, 1.f);
+      out.rgb[3 * i + static_cast<std::size_t>(c)] = static_cast<uint8_t>(v * 255.f + 0.5f);
+    }
+  }
+}
+
+// A box filter along x, then along y, by running sums: a ramp across the edge, a few operations a pixel.
+void Renderer::Impl::blur_openness(int w, int h) {
   const int r = std::max(1, static_cast<int>(std::lround(kWallOpeningSoftEdge * std::max(w, h))));
   auto box = [&](const std::vector<float>& in, std::vector<float>& result, int n, int lines, std::size_t step,
                  std::size_t line_step) {
@@ -102,17 +132,6 @@ void Renderer::Impl::resolve_wall_opening(FrameImages& out) {
   };
   box(openness, openness_blur, w, h, 1, static_cast<std::size_t>(w));
   box(openness_blur, openness, h, w, static_cast<std::size_t>(w), 1);
-  const auto& bg = scene.background;
-  for (std::size_t i = 0; i < np; ++i) {
-    const PixelState& p = pixels[i];
-    if (!p.crossed_wall) continue;
-    const float o = std::clamp(openness[i], 0.f, 1.f);
-    for (int c = 0; c < 3; ++c) {
-      const float open = p.rgb[c] + (1 - p.alpha) * bg[static_cast<std::size_t>(c)];
-      const float v = std::clamp(p.closed_rgb[c] * (1 - o) + open * o, 0.f, 1.f);
-      out.rgb[3 * i + static_cast<std::size_t>(c)] = static_cast<uint8_t>(v * 255.f + 0.5f);
-    }
-  }
 }
 
 void Renderer::Impl::render_target(const CameraFrame& camera, FrameImages& out, FrameStats& st) {
@@ -282,6 +301,8 @@ void Renderer::Impl::render_tiles(FrameImages& out) {
       if (t >= ntiles) break;
       const PixelRect rect{(t % tx) * ts, (t / tx) * ts, std::min(frame.width, (t % tx + 1) * ts),
                            std::min(frame.height, (t / tx + 1) * ts)};
+      // A sample pass of adaptive anti-aliasing has nothing to do in a tile none of whose pixels needs samples.
+      if (pass_mask && !any_in_mask(rect)) continue;
       auto& open = sc.tile_open;
       open = (rect.x1 - rect.x0) * (rect.y1 - rect.y0);
       clear_tile(rect, out);
@@ -327,7 +348,55 @@ double cpu_now() {
 }
 }  // namespace
 
-// The centre ray's pass renders into `out`; every other sample's into sample_images, whose colours are summed.
+// Every sample's pass but the centre's renders into sample_images, whose colours are summed; with
+// RenderOptions::adaptive only the pixels the centre pass marks are cast, and the others keep its colour.
+void Renderer::Impl::render_samples(const CameraFrame& camera, FrameImages& out, FrameStats& st,
+                                    const std::vector<std::array<double, 2>>& pattern) {
+  const double ox = options.pixel_offset[0], oy = options.pixel_offset[1];
+  const std::size_t values = out.rgb.size();
+  std::vector<uint8_t> need;
+  if (options.adaptive) {
+    need = pixels_needing_samples(out);
+    st.sampled_pixels = std::count(need.begin(), need.end(), uint8_t{1});
+    pass_mask = &need;
+  }
+  // Small tiles for the sample passes of adaptive anti-aliasing: the pixels that need samples lie along edges, and a
+  // tile holding none of them costs nothing.
+  const int tile_size = options.tile_size;
+  if (options.adaptive) options.tile_size = kAdaptiveSampleTile;
+  sample_pass = true;
+  sample_sums.assign(values, 0);
+  bool centre_sampled = false;
+  sample_images.width = out.width;
+  sample_images.height = out.height;
+  for (const auto& offset : pattern) {
+    const uint8_t* rgb = out.rgb.data();
+    if (offset[0] == 0 && offset[1] == 0) {
+      centre_sampled = true;
+    } else {
+      const FrameStats more = render_pass(camera, sample_images, ox + offset[0], oy + offset[1]);
+      st.local_rays += more.local_rays;
+      st.ray_packets += more.ray_packets;
+      st.macro_cells_rasterized += more.macro_cells_rasterized;
+      st.holes_detected += more.holes_detected;
+      st.holes_filled += more.holes_filled;
+      rgb = sample_images.rgb.data();
+    }
+    for (std::size_t i = 0; i < values; ++i) sample_sums[i] = static_cast<uint16_t>(sample_sums[i] + rgb[i]);
+  }
+  pass_mask = nullptr;
+  sample_pass = false;
+  options.tile_size = tile_size;
+  // The average of the samples' 8-bit colours, rounded: exactly what averaging single-ray frames gives.
+  const unsigned n = static_cast<unsigned>(pattern.size());
+  for (std::size_t i = 0; i < values; ++i)
+    if (need.empty() || need[i / 3]) out.rgb[i] = static_cast<uint8_t>((sample_sums[i] + n / 2) / n);
+  st.samples = static_cast<int>(n);
+  st.passes = static_cast<int>(n) + (centre_sampled ? 0 : 1);
+  st.pixel_rays = static_cast<int64_t>(out.depth.size()) + st.sampled_pixels * (st.passes - 1);
+}
+
+// The centre ray's pass renders into `out`, then the samples (render_samples) and the target (render_target).
 FrameStats Renderer::Impl::render(const CameraFrame& camera, FrameImages& out) {
   const double cpu0 = cpu_now();
   const auto t0 = std::chrono::steady_clock::now();
@@ -342,34 +411,8 @@ FrameStats Renderer::Impl::render(const CameraFrame& camera, FrameImages& out) {
     for (std::size_t i = 0; i < pixels.size(); ++i)
       centre_wall_t[i] = pixels[i].crossed_wall ? pixels[i].wall_t : std::numeric_limits<float>::infinity();
   }
-  if (pattern.size() > 1) {
-    const std::size_t values = out.rgb.size();
-    sample_sums.assign(values, 0);
-    bool centre_sampled = false;
-    sample_images.width = out.width;
-    sample_images.height = out.height;
-    for (const auto& offset : pattern) {
-      const uint8_t* rgb = out.rgb.data();
-      if (offset[0] == 0 && offset[1] == 0) {
-        centre_sampled = true;
-      } else {
-        const FrameStats more = render_pass(camera, sample_images, ox + offset[0], oy + offset[1]);
-        st.local_rays += more.local_rays;
-        st.ray_packets += more.ray_packets;
-        st.macro_cells_rasterized += more.macro_cells_rasterized;
-        st.holes_detected += more.holes_detected;
-        st.holes_filled += more.holes_filled;
-        rgb = sample_images.rgb.data();
-      }
-      for (std::size_t i = 0; i < values; ++i) sample_sums[i] = static_cast<uint16_t>(sample_sums[i] + rgb[i]);
-    }
-    // The average of the samples' 8-bit colours, rounded: exactly what averaging single-ray frames gives.
-    const unsigned n = static_cast<unsigned>(pattern.size());
-    for (std::size_t i = 0; i < values; ++i) out.rgb[i] = static_cast<uint8_t>((sample_sums[i] + n / 2) / n);
-    st.samples = static_cast<int>(n);
-    st.passes = static_cast<int>(n) + (centre_sampled ? 0 : 1);
-    st.pixel_rays = static_cast<int64_t>(out.depth.size()) * st.passes;
-  }
+  st.sampled_pixels = static_cast<int64_t>(out.depth.size());
+  if (pattern.size() > 1) render_samples(camera, out, st, pattern);
   if (target_index >= 0) render_target(camera, out, st);
   st.local_rays_per_pixel = static_cast<double>(st.local_rays) / static_cast<double>(out.depth.size());
   st.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();

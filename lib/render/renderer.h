@@ -54,6 +54,10 @@ struct RenderOptions {
   // Each pixel's first crossing of the organ surface (the scene's first surface of object 0): its cell, distance
   // and facing, in FrameImages::wall_cell, wall_t and wall_facing, for wall coverage (render/coverage.h).
   bool record_wall_hits = false;
+  // (Last, so that aggregate initialisers of the fields above keep their meaning.) With samples above 1: the centre ray first, then the samples only at pixels whose neighbourhood says they matter
+  // (another object, a depth step, a colour contrast; adaptive_samples.h); every other pixel keeps its centre ray's
+  // colour. Frames to watch at nearly one ray's cost.
+  bool adaptive = false;
 };
 
 // Where the rays of one pixel go for RenderOptions::samples, in pixels from the pixel's centre (x right, y down):
@@ -112,6 +116,7 @@ struct FrameStats {
   // pass; the image's counters (pixels hit, surface pixels, behind-wall) are the centre ray's.
   int samples = 1, passes = 1;
   int64_t pixel_rays = 0;
+  int64_t sampled_pixels = 0;  // pixels that got the samples (all of them unless RenderOptions::adaptive)
   // The scene's target (Surface::target), drawn even where other surfaces hide it. Its pixels, and those where
   // something in front hides it (an opaque object, or the wall where it stays closed); its nearest point in view (mm
   // along that pixel's ray from the eye, and from the pixel's wall crossing, +inf where the ray crosses no wall) and
