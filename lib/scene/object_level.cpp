@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 #include "scene/scene_constants.h"
@@ -47,6 +48,7 @@ struct Samples {
   std::vector<float> core, shell;
   std::vector<float> core_steps;  // |difference| of neighbours along x within the core: the noise, not the shading
   int64_t voxels = 0;
+  float lowest = std::numeric_limits<float>::infinity();
 };
 
 // The core (the mask's voxels whose six neighbours are all in the mask, or the whole mask when that leaves none) and
@@ -74,6 +76,7 @@ Samples sample_object(const T* scan, const std::vector<uint16_t>& labels, const 
         const float value = static_cast<float>(scan[gi]);
         if (mask[at]) {
           ++s.voxels;
+          s.lowest = std::min(s.lowest, value);
           all.push_back(value);
           const bool inner = x > 0 && y > 0 && z > 0 && x + 1 < b.size[0] && y + 1 < b.size[1] && z + 1 < b.size[2] &&
                              mask[at - 1] && mask[at + 1] && mask[at - static_cast<std::size_t>(b.size[0])] &&
@@ -96,6 +99,7 @@ ObjectLevel judge(uint32_t label, Samples& s) {
   ObjectLevel o;
   o.label = label;
   o.voxels = s.voxels;
+  o.lowest = s.lowest;
   o.core_voxels = static_cast<int64_t>(s.core.size());
   o.shell_voxels = static_cast<int64_t>(s.shell.size());
   // The shares are counted before median_and_spread reorders and overwrites the samples.
@@ -150,6 +154,7 @@ const char* object_surface_name(ObjectSurface s) {
 nlohmann::json ObjectLevel::json() const {
   return {{"label", label},
           {"voxels", voxels},
+          {"lowest", lowest},
           {"level", level},
           {"surface", object_surface_name(surface)},
           {"rule", rule},

@@ -20,6 +20,7 @@ const char* object_surface_name(ObjectSurface s);
 struct ObjectLevel {
   uint32_t label = 0;
   int64_t voxels = 0, core_voxels = 0, shell_voxels = 0;
+  double lowest = 0;  // the scan's lowest value in the mask: a masked field's floor
   double core_median = 0, shell_median = 0;
   double core_spread = 0, shell_spread = 0;  // 1.4826 x the median absolute deviation: how much each varies
   double noise = 0;  // the scan's noise sigma in the core, from neighbouring voxels' differences

@@ -51,7 +51,9 @@ inline constexpr double kShellInnerVoxels = 1.0, kShellOuterVoxels = 3.0;
 // the core above it, and the medians differ by kMinContrastNoise times the scan's noise in the core (from neighbours'
 // differences, so that a real variation inside, such as a dissection's two lumens, does not count as noise) or more.
 // Else the mask's own smooth surface is drawn (the artificial iso-surface of paper section 4).
-inline constexpr double kMinShellBelow = 0.7, kMinCoreAbove = 0.7;
+// The shell's share is the looser: a vessel running beside a bronchus has the bronchial wall's tissue in its shell
+// (the chest phantom's lung arteries: 62 %); an unenhanced aorta in soft tissue has half (and fails the contrast).
+inline constexpr double kMinShellBelow = 0.55, kMinCoreAbove = 0.7;
 inline constexpr double kMinContrastNoise = 4.0;
 // How far a mask's boundary may move outwards onto the scan's iso-surface (boundary_refinement.h): two voxels of a
 // mask made elsewhere, whose boundary is off by a voxel either way.
@@ -59,9 +61,14 @@ inline constexpr double kRefineBandVoxels = 2.5;
 // The smooth cap of a mask cut off inside bright tissue (capped_field.h) lies this far outside the mask: far enough
 // that where the scan has an edge the cap stays clear of it, near enough to end the object where its mask ends.
 inline constexpr double kCapOffsetVoxels = 1.0;
-// A capped field is a float copy of the scan on the object's box: beyond this many voxels (64 MiB) the object keeps
-// its masked field, voxel steps where it is cut and all, rather than a dense copy of a large part of the scan.
-inline constexpr int64_t kMaxCappedBoxVoxels = int64_t{16} << 20;
+// A capped or smooth field is a float copy on the object's box. A box of more than this many voxels (64 MiB), or more
+// than this share of the scan, belongs to a sprawling object (the ribs, a vessel tree: its box is the chest's); it
+// gets the copy only where its masked field would draw voxel steps on more than kMaxMaskStepShare of its boundary
+// voxels (it touches tissue as bright as itself, as lung arteries touch the bronchial wall), and keeps its masked
+// field otherwise: issue 38 allows 2 % of an object's pixels to be the mask's.
+inline constexpr int64_t kMaxFieldBoxVoxels = int64_t{16} << 20;
+inline constexpr double kMaxFieldBoxShare = 0.125;
+inline constexpr double kMaxMaskStepShare = 0.02;
 
 // The composite view (render/README.md, "The demo's defaults"): the wall clear where it faces the eye and dense where
 // seen edge-on; colours fading with distance; objects close behind the wall tinted (a needle's reach).

@@ -75,20 +75,64 @@ int64_t count_label(const std::vector<uint16_t>& labels, uint32_t label) {
   return std::count(labels.begin(), labels.end(), static_cast<uint16_t>(label));
 }
 
+// The share of an object's boundary voxels (a 6-neighbour outside it) that touch a voxel outside it at or above its
+// level: where its masked field would draw the mask's voxel steps rather than the scan's surface.
+double mask_step_share(const Volume& ct, const Volume& labels, const LabelStats& box, uint32_t label, double level) {
+  const Grid& g = ct.grid();
+  int64_t boundary = 0, steps = 0;
+  visit_scalars(ct, [&](const auto* scan) {
+    visit_scalars(labels, [&](const auto* lab) {
+      for (int64_t z = box.box_min[2]; z <= box.box_max[2]; ++z)
+        for (int64_t y = box.box_min[1]; y <= box.box_max[1]; ++y)
+          for (int64_t x = box.box_min[0]; x <= box.box_max[0]; ++x) {
+            const int64_t i = g.linear_index(x, y, z);
+            if (static_cast<uint32_t>(lab[i]) != label) continue;
+            bool edge = false, step = false;
+            const int64_t c[3] = {x, y, z}, stride[3] = {1, g.size[0], g.size[0] * g.size[1]};
+            for (int a = 0; a < 3; ++a)
+              for (int d = -1; d <= 1; d += 2) {
+                if (c[a] + d < 0 || c[a] + d >= g.size[static_cast<std::size_t>(a)]) continue;
+                const int64_t j = i + d * stride[a];
+                if (static_cast<uint32_t>(lab[j]) == label) continue;
+                edge = true;
+                step |= static_cast<double>(scan[j]) >= level;
+              }
+            boundary += edge;
+            steps += step;
+          }
+    });
+  });
+  return boundary ? static_cast<double>(steps) / static_cast<double>(boundary) : 0.0;
+}
+
 // An object of a segmentation made elsewhere: the mask's own smooth surface where the scan shows no edge (the
 // artificial iso-surface of paper section 4); else the scan's iso-surface, capped smoothly where the mask is cut off
-// inside bright tissue, unless its box is too large for a float copy (then its masked field, steps and all).
+// inside bright tissue. A capped or smooth field is a float copy on the object's box: an object whose box is large
+// (a vessel tree's is the chest's) gets it only where its masked field would draw voxel steps on more than
+// kMaxMaskStepShare of its boundary, and otherwise keeps the masked field.
 void make_field(SceneObject& o, const Volume& labels, const LabelStats& box, const std::string& file,
-                const Volume& ct) {
+                const Volume& ct, std::vector<std::string>& warnings) {
+  int64_t voxels = 1;
+  for (int a = 0; a < 3; ++a) voxels *= box.box_max[a] - box.box_min[a] + 1;
+  const bool small = voxels <= kMaxFieldBoxVoxels &&
+                     static_cast<double>(voxels) <= kMaxFieldBoxShare * static_cast<double>(ct.grid().voxel_count());
+  if (!small && o.surface == ObjectSurface::ScanIsoSurface) {
+    o.mask_step_share = mask_step_share(ct, labels, box, o.label, o.level);
+    if (o.mask_step_share <= kMaxMaskStepShare) return;
+    warnings.push_back("\"" + o.name + "\" touches tissue as bright as itself on " +
+                       std::to_string(static_cast<int>(std::lround(100 * o.mask_step_share))) +
+                       " % of its boundary: its smooth cap takes a float copy of its box (" +
+                       std::to_string(voxels * 4 >> 20) + " MiB)");
+  }
   if (o.surface == ObjectSurface::SmoothMask) {
+    if (!small)
+      warnings.push_back("\"" + o.name + "\" shows no edge in the scan: its smooth surface takes a float copy of its box (" +
+                         std::to_string(voxels * 4 >> 20) + " MiB)");
     SdfOptions so;
     so.iso = o.level;
     o.field = sdf_field(labels, o.label, so, file);
     return;
   }
-  int64_t voxels = 1;
-  for (int a = 0; a < 3; ++a) voxels *= box.box_max[a] - box.box_min[a] + 1;
-  if (voxels > kMaxCappedBoxVoxels) return;
   CappedField c = capped_field(ct, labels, o.label, o.level, file);
   o.capped_share = c.capped_share();
   o.field = std::move(c.field);
@@ -219,7 +263,7 @@ ScenePlan plan_segmentation_scene(const Volume& ct, const Segmentation& flat, co
     o.rule = l->rule;
     o.measured = l->json();
     o.voxels = count_label(plan.labels, s.label);
-    make_field(o, label_vol, boxes[s.label], file, ct);
+    make_field(o, label_vol, boxes[s.label], file, ct, plan.warnings);
     plan.objects.push_back(std::move(o));
   }
   keep_within_scene_limit(plan);
@@ -337,6 +381,7 @@ json scene_report(const ScenePlan& plan) {
     e["field"] = !o.field ? "masked" : o.capped_share >= 0 ? "capped scan" : "smooth mask";
     if (o.field) e["field_box"] = {{"origin", o.field->box_origin}, {"size", o.field->field.grid().size}};
     if (o.capped_share >= 0) e["capped_share"] = o.capped_share;
+    if (o.mask_step_share >= 0) e["mask_step_share"] = o.mask_step_share;
     objects.push_back(e);
   }
   std::ostringstream wall_rule;

@@ -37,6 +37,9 @@ struct SceneObject {
   // smooth mask surface of one with no edge.
   std::optional<SdfField> field;
   double capped_share = -1;  // capped scan only: the share of its surface cells the mask's smooth cap decides
+  // A large object's share of boundary voxels that touch voxels outside it at or above its level (measured only for
+  // those: it decides whether the masked field will do).
+  double mask_step_share = -1;
 };
 
 struct SceneOptions {
