@@ -58,9 +58,13 @@ std::vector<uint8_t> lung_air(const Volume& ct, double air_level, LungVessels& o
   return lungs;
 }
 
-// 2 where a voxel is no lung air but lies inside the lungs in its axial slice (a hole of their cross-section).
-void mark_holes(std::vector<uint8_t>& lungs, const Grid& g) {
-  const AxialFrame f = airway_internal::axial_frame(g);
+// 2 where a voxel is no lung air but lies inside the lungs in its slice across `axis` (a hole of their cross-section).
+void mark_holes(std::vector<uint8_t>& lungs, const Grid& g, int axis) {
+  AxialFrame f;
+  f.axial = axis;
+  f.u = axis == 0 ? 1 : 0;
+  f.v = axis == 2 ? 1 : 2;
+  f.slices = g.size[static_cast<std::size_t>(axis)];
   const int64_t nu = g.size[static_cast<std::size_t>(f.u)], nv = g.size[static_cast<std::size_t>(f.v)];
   std::vector<uint8_t> other(static_cast<std::size_t>(nu * nv));
   std::vector<int32_t> labels;
@@ -70,8 +74,8 @@ void mark_holes(std::vector<uint8_t>& lungs, const Grid& g) {
     for (int64_t v = 0; v < nv; ++v)
       for (int64_t u = 0; u < nu; ++u) {
         const uint8_t l = lungs[static_cast<std::size_t>(airway_internal::linear(g, f, u, v, k))];
-        other[static_cast<std::size_t>(v * nu + u)] = l == 0;
-        any_lung |= l != 0;
+        other[static_cast<std::size_t>(v * nu + u)] = l != 1;
+        any_lung |= l == 1;
       }
     if (!any_lung) continue;
     const auto comps = airway_internal::label_slice(other, nu, nv, labels, sets);
@@ -112,7 +116,7 @@ void clear_airway_wall(std::vector<uint8_t>& mask, const std::vector<uint8_t>& a
   std::vector<uint8_t> near = airway;
   const int64_t nx = g.size[0], ny = g.size[1], nz = g.size[2];
   for (int a = 0; a < 3; ++a) {
-    const int64_t r = static_cast<int64_t>(std::ceil(kAirwayWallMm / g.spacing[static_cast<std::size_t>(a)]));
+    const int64_t r = std::max<int64_t>(1, std::lround(kAirwayWallMm / g.spacing[static_cast<std::size_t>(a)]));
     const int64_t n = g.size[static_cast<std::size_t>(a)];
     const int64_t stride = a == 0 ? 1 : a == 1 ? nx : nx * ny;
     // The lines along axis a start at the voxels whose coordinate on it is 0.
@@ -164,7 +168,9 @@ LungVessels find_lung_vessels(const Volume& ct, const ScanUnits& units, const st
   }
   out.lung_median = lung_median(ct, lungs, units.lo, units.hi);
   out.level = 0.5 * (out.lung_median + units.level(kBloodHU, kBloodWindowedFraction));
-  mark_holes(lungs, g);
+  // A vessel running in the plane of an axial slice to the hilum is no hole of that slice, but of a coronal or a
+  // sagittal one: the holes of all three (on the chest phantom the axial slices alone found a third of its arteries).
+  for (int axis = 0; axis < 3; ++axis) mark_holes(lungs, g, axis);
   const double level = out.level;
   visit_scalars(ct, [&](const auto* s) {
     for (std::size_t i = 0; i < lungs.size(); ++i) lungs[i] = lungs[i] == 2 && static_cast<double>(s[i]) >= level;

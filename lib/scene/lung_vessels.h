@@ -22,8 +22,8 @@ struct LungVessels {
 };
 
 // The lungs are the components of air (below kLungAirHU, 6-connected) that reach no side of an axial slice (the
-// air around the body does) and hold at least kLungMinMl. Their holes in each axial slice are the tissue within
-// them: vessels, bronchial walls, nodules. Of those, the voxels at or above the level are kept, less the airway's
+// air around the body does) and hold at least kLungMinMl. Their holes in each axial, coronal and sagittal slice are
+// the tissue within them: vessels, bronchial walls, nodules. Of those, the voxels at or above the level are kept, less the airway's
 // wall (within kAirwayWallMm of `airway_lumen`, when given) and components smaller than kMinVesselComponentMm3.
 LungVessels find_lung_vessels(const Volume& ct, const ScanUnits& units, const std::vector<uint8_t>* airway_lumen);
 

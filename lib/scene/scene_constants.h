@@ -32,13 +32,14 @@ inline constexpr double kContrastBloodMinMl = 5;
 // The lungs of a scan without contrast: air below this level (lung parenchyma -950 to -700 HU, soft tissue 0 and
 // up), in components that do not reach the side of an axial slice (the air around the body does) and hold at
 // least kLungMinMl. The lung vessels are the tissue inside them above a level half way between the lungs' median
-// and blood (kBloodHU); voxels within kAirwayWallMm of the airway lumen are its wall, not a vessel.
+// and blood (kBloodHU); voxels within kAirwayWallMm of the airway lumen (rounded to whole voxels, at least one) are its
+// wall, not a vessel: an intrapulmonary bronchus's wall is 1 to 2 mm thick, and the artery beside it touches it.
 inline constexpr double kLungAirHU = -400;
 inline constexpr double kLungAirWindowedFraction = 0.02;
 inline constexpr double kLungMinMl = 100;
 inline constexpr double kBloodHU = 40;
 inline constexpr double kBloodWindowedFraction = 0.5;
-inline constexpr double kAirwayWallMm = 3.0;
+inline constexpr double kAirwayWallMm = 2.0;
 // Components of vessel voxels smaller than this are noise or partial volume of the wall, not a vessel.
 inline constexpr double kMinVesselComponentMm3 = 8.0;
 
@@ -55,12 +56,13 @@ inline constexpr double kShellInnerVoxels = 1.0, kShellOuterVoxels = 3.0;
 // (the chest phantom's lung arteries: 62 %); an unenhanced aorta in soft tissue has half (and fails the contrast).
 inline constexpr double kMinShellBelow = 0.55, kMinCoreAbove = 0.7;
 inline constexpr double kMinContrastNoise = 4.0;
-// How far a mask's boundary may move outwards onto the scan's iso-surface (boundary_refinement.h): two voxels of a
-// mask made elsewhere, whose boundary is off by a voxel either way.
+// How far the boundary of a mask that keeps its masked field may move outwards onto the scan's iso-surface
+// (boundary_refinement.h): two voxels of a mask made elsewhere, whose boundary is off by a voxel either way.
 inline constexpr double kRefineBandVoxels = 2.5;
-// The smooth cap of a mask cut off inside bright tissue (capped_field.h) lies this far outside the mask: far enough
-// that where the scan has an edge the cap stays clear of it, near enough to end the object where its mask ends.
-inline constexpr double kCapOffsetVoxels = 1.0;
+// The smooth cap of a mask made elsewhere (capped_field.h) lies this far outside the mask: far enough that the scan's
+// surface a voxel beyond a mask that is a voxel short stays clear of it, near enough to end the object where its mask
+// ends, without taking in the tissue it touches (a lung artery against the bronchial wall).
+inline constexpr double kCapOffsetVoxels = 1.5;
 // A capped or smooth field is a float copy on the object's box. A box of more than this many voxels (64 MiB), or more
 // than this share of the scan, belongs to a sprawling object (the ribs, a vessel tree: its box is the chest's); it
 // gets the copy only where its masked field would draw voxel steps on more than kMaxMaskStepShare of its boundary

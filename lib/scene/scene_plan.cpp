@@ -106,36 +106,38 @@ double mask_step_share(const Volume& ct, const Volume& labels, const LabelStats&
 }
 
 // An object of a segmentation made elsewhere: the mask's own smooth surface where the scan shows no edge (the
-// artificial iso-surface of paper section 4); else the scan's iso-surface, capped smoothly where the mask is cut off
-// inside bright tissue. A capped or smooth field is a float copy on the object's box: an object whose box is large
-// (a vessel tree's is the chest's) gets it only where its masked field would draw voxel steps on more than
-// kMaxMaskStepShare of its boundary, and otherwise keeps the masked field.
-void make_field(SceneObject& o, const Volume& labels, const LabelStats& box, const std::string& file,
+// artificial iso-surface of paper section 4); else the scan's iso-surface, capped smoothly a voxel and a half beyond
+// the mask, so that a mask a voxel short of the scan's surface still shows it, and one cut off inside bright tissue
+// ends smoothly. A capped or smooth field is a float copy on the object's box: an object whose box is large (a vessel
+// tree's is the chest's) gets it only where its masked field would draw voxel steps on more than kMaxMaskStepShare of
+// its boundary; otherwise it keeps the masked field, its boundary moved onto the scan's iso-contour. Returns true for
+// an object that keeps its masked field.
+bool make_field(SceneObject& o, const Volume& labels, const LabelStats& box, const std::string& file,
                 const Volume& ct, std::vector<std::string>& warnings) {
   int64_t voxels = 1;
   for (int a = 0; a < 3; ++a) voxels *= box.box_max[a] - box.box_min[a] + 1;
   const bool small = voxels <= kMaxFieldBoxVoxels &&
                      static_cast<double>(voxels) <= kMaxFieldBoxShare * static_cast<double>(ct.grid().voxel_count());
-  if (!small && o.surface == ObjectSurface::ScanIsoSurface) {
-    o.mask_step_share = mask_step_share(ct, labels, box, o.label, o.level);
-    if (o.mask_step_share <= kMaxMaskStepShare) return;
-    warnings.push_back("\"" + o.name + "\" touches tissue as bright as itself on " +
-                       std::to_string(static_cast<int>(std::lround(100 * o.mask_step_share))) +
-                       " % of its boundary: its smooth cap takes a float copy of its box (" +
-                       std::to_string(voxels * 4 >> 20) + " MiB)");
-  }
+  const std::string copy = " (" + std::to_string(std::max<int64_t>(1, voxels * 4 >> 20)) + " MiB)";
   if (o.surface == ObjectSurface::SmoothMask) {
     if (!small)
-      warnings.push_back("\"" + o.name + "\" shows no edge in the scan: its smooth surface takes a float copy of its box (" +
-                         std::to_string(voxels * 4 >> 20) + " MiB)");
+      warnings.push_back("\"" + o.name + "\" shows no edge in the scan: its smooth surface takes a float copy of its box" + copy);
     SdfOptions so;
     so.iso = o.level;
     o.field = sdf_field(labels, o.label, so, file);
-    return;
+    return false;
+  }
+  if (!small) {
+    o.mask_step_share = mask_step_share(ct, labels, box, o.label, o.level);
+    if (o.mask_step_share <= kMaxMaskStepShare) return true;
+    warnings.push_back("\"" + o.name + "\" touches tissue as bright as itself on " +
+                       std::to_string(static_cast<int>(std::lround(100 * o.mask_step_share))) +
+                       " % of its boundary: its smooth cap takes a float copy of its box" + copy);
   }
   CappedField c = capped_field(ct, labels, o.label, o.level, file);
   o.capped_share = c.capped_share();
   o.field = std::move(c.field);
+  return false;
 }
 
 // The contrast blood pool by competitive growing (paper section 4), bone competing and then left out. Returns the
@@ -237,16 +239,13 @@ ScenePlan plan_segmentation_scene(const Volume& ct, const Segmentation& flat, co
   if (levels.empty()) throw InputError(file, "holds no voxel on the scan's grid");
   std::vector<const ObjectLevel*> by_label(65536, nullptr);
   for (const auto& l : levels) by_label[l.label] = &l;
-  RefineOptions ro;
-  ro.thresholds.assign(65536, std::numeric_limits<double>::quiet_NaN());
-  ro.band_mm = kRefineBandVoxels * std::min({g.spacing[0], g.spacing[1], g.spacing[2]});
-  bool refine = false;
-  for (const auto& l : levels)
-    if (l.surface == ObjectSurface::ScanIsoSurface) ro.thresholds[l.label] = l.level, refine = true;
-  if (refine) plan.labels = refine_boundaries(ct, plan.labels, ro).labels;
   const Volume label_vol = label_volume(plan.labels, g);
   std::vector<LabelStats> boxes(65536);
   for (const LabelStats& st : label_statistics(plan.labels, g)) boxes[st.label] = st;
+  RefineOptions ro;  // for the objects that keep their masked field
+  ro.thresholds.assign(65536, std::numeric_limits<double>::quiet_NaN());
+  ro.band_mm = kRefineBandVoxels * std::min({g.spacing[0], g.spacing[1], g.spacing[2]});
+  bool refine = false;
   for (const Segment& s : flat.segments) {
     const ObjectLevel* l = by_label[s.label];
     if (!l) {
@@ -262,10 +261,11 @@ ScenePlan plan_segmentation_scene(const Volume& ct, const Segmentation& flat, co
     o.source = "segmentation";
     o.rule = l->rule;
     o.measured = l->json();
-    o.voxels = count_label(plan.labels, s.label);
-    make_field(o, label_vol, boxes[s.label], file, ct, plan.warnings);
+    if (make_field(o, label_vol, boxes[s.label], file, ct, plan.warnings)) ro.thresholds[s.label] = o.level, refine = true;
     plan.objects.push_back(std::move(o));
   }
+  if (refine) plan.labels = refine_boundaries(ct, plan.labels, ro).labels;
+  for (SceneObject& o : plan.objects) o.voxels = count_label(plan.labels, o.label);
   keep_within_scene_limit(plan);
   mark_target(plan);
   return plan;
