@@ -13,6 +13,7 @@
 #include "core/parallel.h"
 #include "segment/gradient.h"
 
+#include "segment/airway_anatomy.h"
 #include "segment/airway_waves.h"
 #include "segment/trachea_finder.h"
 
@@ -70,10 +71,13 @@ AirwayTree landmarks(const Grid& g, const Growth& gr, InLumen&& lumen_of) {
         while (at + 1 < along.size() && along[at] < reach) ++at;
         p[k] = front_point(child, at);
       }
-      // The main bronchi part left and right (world x in LPS) more than front and back, by a centimetre at least;
-      // any other split (a front broken by a leak stopped on one side) is passed through.
+      // The main bronchi part left and right (world x in LPS) more than front and back, by a centimetre at least,
+      // and both run down from the split (world z is superior); any other split (a front broken by a leak stopped
+      // on one side, a stub of air through a hole in the wall, a pocket's front parting round its floor) is passed
+      // through.
       const double dx = std::abs(p[0][0] - p[1][0]), dy = std::abs(p[0][1] - p[1][1]);
-      if (dx >= 10.0 && dx > dy) {
+      const bool down = split[2] - p[0][2] >= kMinBronchusDropMm && split[2] - p[1][2] >= kMinBronchusDropMm;
+      if (dx >= 10.0 && dx > dy && down) {
         t.carina = split;
         const bool first_left = p[0][0] > p[1][0];
         t.left_main_bronchus = first_left ? p[0] : p[1];
@@ -146,6 +150,100 @@ double stored_hounsfield_offset(const Volume& ct) {
   return stored_hounsfield_offset(ct, lo, hi);
 }
 
+namespace {
+
+// The seed given as a voxel index: its air region in the axial slice, or the voxel alone where that region is the
+// lung or the outside.
+std::vector<int64_t> seed_at_index(const Volume& ct, const AxialFrame& f, const TracheaFinder& finder,
+                                   const AirTest& detect, const Vec3& p, const std::string& file) {
+  const Grid& g = ct.grid();
+  if (!g.contains_index(p)) throw InputError(file, "the seed lies outside the scan (" + g.describe() + ")");
+  const int64_t i = std::llround(p[0]), j = std::llround(p[1]), k = std::llround(p[2]);
+  if (!detect(ct.value(i, j, k)))
+    throw InputError(file, "the seed " + std::to_string(i) + "," + std::to_string(j) + "," + std::to_string(k) +
+                               " is not in air (value " + std::to_string(ct.value(i, j, k)) + ")");
+  std::vector<uint8_t> inside;
+  std::vector<int32_t> labels;
+  DisjointSets sets;
+  const int64_t ijk[3] = {i, j, k};
+  const int64_t s = f.superior_at_high ? f.slices - 1 - ijk[f.axial] : ijk[f.axial];
+  finder.air_slice(s, inside);
+  const auto comps = label_slice(inside, finder.nu(), finder.nv(), labels, sets);
+  const int32_t root = labels[static_cast<std::size_t>(ijk[f.v] * finder.nu() + ijk[f.u])];
+  for (const SliceComponent& c : comps)
+    if (c.root == root && (c.touches_border || static_cast<double>(c.pixels) * finder.spacing_u() * finder.spacing_v() > 1500))
+      return {g.linear_index(i, j, k)};  // the lung or the outside: start from the seed voxel alone
+  std::vector<int64_t> seed;
+  for (int64_t v = 0; v < finder.nv(); ++v)
+    for (int64_t u = 0; u < finder.nu(); ++u)
+      if (labels[static_cast<std::size_t>(v * finder.nu() + u)] == root) seed.push_back(linear(g, f, u, v, slice_from_top(f, s)));
+  return seed;
+}
+
+// The trachea found with no seed: of the trachea-like runs (trachea_finder.h), the first that is a tube through
+// the top of the chest between the lungs (airway_anatomy.h); its cross-section a quarter of the way down, clear of
+// the larynx above and of the carina below, is the seed.
+struct FoundTrachea {
+  std::vector<int64_t> seed;
+  RunAnatomy anatomy;
+};
+
+FoundTrachea find_trachea(const Grid& g, const AxialFrame& f, const TracheaFinder& finder, const AirTest& lung_air,
+                          bool windowed, const std::string& file) {
+  std::vector<Candidate> cands = finder.all_candidates();
+  const double axial_mm = g.spacing[static_cast<std::size_t>(f.axial)];
+  const std::vector<Chain> chains = trachea_like_chains(cands, finder.spacing_u(), finder.spacing_v(), axial_mm);
+  if (chains.empty())
+    throw InputError("", "no trachea found in " + file +
+                             ": no run of axial slices holds a round air region 8 to 32 mm across near the "
+                             "left-right middle and in front of the spine over 15 mm or more");
+  // Of the runs refused, the message names the one that came nearest to a trachea (between the lungs first).
+  std::string why;
+  int why_rank = -1;
+  for (const Chain& chain : chains) {
+    const RunAnatomy a = run_anatomy(finder, cands, chain, lung_air, axial_mm, windowed);
+    if (!a.is_chest_tube()) {
+      const int rank = a.between_lungs() ? 1 : 0;
+      if (rank > why_rank) {
+        why_rank = rank;
+        const Candidate& top = cands[static_cast<std::size_t>(chain.members.front())];
+        why = "the run of air most like a trachea (" + std::to_string(std::lround(chain.length_mm)) +
+                    " mm, from axial slice " + std::to_string(slice_from_top(f, top.slice)) + ") is no trachea: " +
+                    not_a_chest_tube(a);
+      }
+      continue;
+    }
+    FoundTrachea out;
+    out.anatomy = a;
+    const Candidate& c = cands[static_cast<std::size_t>(chain.members[chain.members.size() / 4])];
+    std::vector<uint8_t> inside;
+    std::vector<int32_t> labels;
+    DisjointSets sets;
+    finder.air_slice(c.slice, inside);
+    label_slice(inside, finder.nu(), finder.nv(), labels, sets);
+    for (int64_t v = 0; v < finder.nv(); ++v)
+      for (int64_t u = 0; u < finder.nu(); ++u)
+        if (labels[static_cast<std::size_t>(v * finder.nu() + u)] == c.root) out.seed.push_back(linear(g, f, u, v, slice_from_top(f, c.slice)));
+    return out;
+  }
+  throw InputError("", "no trachea found in " + file + ": " + why);
+}
+
+// A tree grown from a run found with no seed must branch into the lungs: two main bronchi leaving the carina left
+// and right. Or the scan is cut above the carina: the run reaches the scan's last slices, or (display-windowed) it
+// runs into air-dark fat. Otherwise the tube ends blind, as a gas pocket does.
+void check_the_tree_branches(AirwaySegmentation& out, const RunAnatomy& a, const std::string& file) {
+  if (bronchi_leave_the_carina(out.tree)) return;
+  const bool cut_above = a.reaches_bottom || a.ends_open;
+  if (!cut_above)
+    throw InputError("", "no trachea found in " + file +
+                             ": the air tube between the lungs ends blind inside the scan: it neither splits into "
+                             "two main bronchi parting left and right nor reaches the scan's last slices");
+  out.tree.carina.reset(), out.tree.left_main_bronchus.reset(), out.tree.right_main_bronchus.reset();
+}
+
+}  // namespace
+
 AirwaySegmentation segment_airway(const Volume& ct, const AirwayOptions& options, const std::string& file) {
   const Grid& g = ct.grid();
   if (g.voxel_count() <= 0) throw InputError(file, "the scan is empty");
@@ -158,53 +256,18 @@ AirwaySegmentation segment_airway(const Volume& ct, const AirwayOptions& options
   out.hounsfield = lo <= -500 || out.hounsfield_offset != 0;
   const double hu = out.hounsfield_offset;
   const AirTest detect{out.hounsfield ? -900.0 + hu : lo + 0.01 * (hi - lo), out.hounsfield};
+  const AirTest lung_air{out.hounsfield ? kLungHounsfield + hu : detect.threshold, out.hounsfield};
   TracheaFinder finder(ct, f, detect, options.threads);
 
   // The seed: the trachea's cross-section in one axial slice.
+  std::optional<RunAnatomy> anatomy;
   std::vector<int64_t> seed;
-  {
-    std::vector<uint8_t> inside;
-    std::vector<int32_t> labels;
-    DisjointSets sets;
-    int64_t s = 0;
-    Vec3 at{};
-    bool use_component = true;
-    if (options.seed_index) {
-      const Vec3& p = *options.seed_index;
-      if (!g.contains_index(p)) throw InputError(file, "the seed lies outside the scan (" + g.describe() + ")");
-      const int64_t i = std::llround(p[0]), j = std::llround(p[1]), k = std::llround(p[2]);
-      if (!detect(ct.value(i, j, k)))
-        throw InputError(file, "the seed " + std::to_string(i) + "," + std::to_string(j) + "," + std::to_string(k) +
-                                   " is not in air (value " + std::to_string(ct.value(i, j, k)) + ")");
-      const int64_t ijk[3] = {i, j, k};
-      s = f.superior_at_high ? f.slices - 1 - ijk[f.axial] : ijk[f.axial];
-      at = {static_cast<double>(ijk[f.u]), static_cast<double>(ijk[f.v]), 0};
-      finder.air_slice(s, inside);
-      const auto comps = label_slice(inside, finder.nu(), finder.nv(), labels, sets);
-      const int32_t root = labels[static_cast<std::size_t>(ijk[f.v] * finder.nu() + ijk[f.u])];
-      for (const SliceComponent& c : comps)
-        if (c.root == root && (c.touches_border || static_cast<double>(c.pixels) * finder.spacing_u() * finder.spacing_v() > 1500))
-          use_component = false;  // the lung or the outside: start from the seed voxel alone
-      if (!use_component) seed.push_back(g.linear_index(i, j, k));
-      else
-        for (int64_t v = 0; v < finder.nv(); ++v)
-          for (int64_t u = 0; u < finder.nu(); ++u)
-            if (labels[static_cast<std::size_t>(v * finder.nu() + u)] == root) seed.push_back(linear(g, f, u, v, slice_from_top(f, s)));
-    } else {
-      std::vector<Candidate> cands = finder.all_candidates();
-      const auto chain = best_chain(cands, finder.spacing_u(), finder.spacing_v(), g.spacing[static_cast<std::size_t>(f.axial)]);
-      if (!chain)
-        throw InputError("", "no trachea found in " + file +
-                                 ": no run of axial slices holds a round air region 8 to 32 mm across near the "
-                                 "left-right middle and in front of the spine over 15 mm or more");
-      // A quarter of the way down the run: clear of the larynx above, of the carina below.
-      const Candidate& c = cands[static_cast<std::size_t>(chain->members[chain->members.size() / 4])];
-      finder.air_slice(c.slice, inside);
-      label_slice(inside, finder.nu(), finder.nv(), labels, sets);
-      for (int64_t v = 0; v < finder.nv(); ++v)
-        for (int64_t u = 0; u < finder.nu(); ++u)
-          if (labels[static_cast<std::size_t>(v * finder.nu() + u)] == c.root) seed.push_back(linear(g, f, u, v, slice_from_top(f, c.slice)));
-    }
+  if (options.seed_index) {
+    seed = seed_at_index(ct, f, finder, detect, *options.seed_index, file);
+  } else {
+    FoundTrachea found = find_trachea(g, f, finder, lung_air, !out.hounsfield, file);
+    seed = std::move(found.seed);
+    anatomy = found.anatomy;
   }
 
   // The threshold sweep: raised step by step; the last threshold before the volume jumps (or before the first
@@ -265,6 +328,7 @@ AirwaySegmentation segment_airway(const Volume& ct, const AirwayOptions& options
   out.voxels = std::count(out.lumen.begin(), out.lumen.end(), uint8_t{1});
   out.volume_ml = static_cast<double>(out.voxels) * g.spacing[0] * g.spacing[1] * g.spacing[2] / 1000.0;
   out.tree = airway_tree(out.lumen, g, file);
+  if (anatomy) check_the_tree_branches(out, *anatomy, file);
   if (!out.tree.carina)
     out.warnings.push_back("no carina: the trachea does not split within the scan (cut above the carina?); the "
                            "trachea alone is segmented");

@@ -65,7 +65,9 @@ double stored_hounsfield_offset(const Volume& ct);
 // The same for a scan whose value range [lo, hi] the caller already has (one pass over the voxels fewer).
 double stored_hounsfield_offset(const Volume& ct, double lo, double hi);
 
-// Throws InputError("", "no trachea found in FILE: ...") when no slice run looks like a trachea, and
+// Throws InputError("", "no trachea found in FILE: ...") when no slice run looks like a trachea or none is one (an
+// air tube through the top of the chest, between the lungs, branching into them or reaching the scan's lower end:
+// airway_anatomy.h; a seed given skips these checks), and
 // InputError(file, ...) for a seed outside the grid or not in air.
 AirwaySegmentation segment_airway(const Volume& ct, const AirwayOptions& options, const std::string& file);
 

@@ -30,7 +30,17 @@ struct Bifurcation {
     grid.spacing = {1, 1, 1};
     centre_line = {{{40, 35, 99}, branch_point}, {branch_point, {15, 35, 20}}, {branch_point, {65, 35, 20}}};
   }
-  Volume scan() const { return sample_phantom(airway_phantom(centre_line, radius, wall), grid, ScalarType::Int16); }
+  // The tube in lung (-850 HU), with a mediastinum of soft tissue in front of and behind the trachea, so that the
+  // lung is two, one each side: a tube in one box of lung is no chest (airway_anatomy.h).
+  Volume scan() const {
+    Volume v = sample_phantom(airway_phantom(centre_line, radius, wall), grid, ScalarType::Int16);
+    for (int64_t k = 0; k < grid.size[2]; ++k)
+      for (int64_t j = 0; j < grid.size[1]; ++j)
+        for (int64_t i = 0; i < grid.size[0]; ++i)
+          if (std::abs(static_cast<double>(i) - branch_point[0]) < radius + wall && v.value(i, j, k) == -850)
+            v.set_value(grid.linear_index(i, j, k), 40);
+    return v;
+  }
   // Where the two lumens part: a bronchus's horizontal cross-section is an ellipse r / cos(theta) wide, so they
   // separate r / sin(theta) below the branch point.
   Vec3 expected_carina() const {

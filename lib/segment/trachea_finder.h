@@ -51,15 +51,16 @@ class TracheaFinder {
     ap_sign_ = g.direction[static_cast<std::size_t>(3 + (lr_is_u_ ? f.v : f.u))] > 0 ? 1 : -1;
   }
 
-  // The air mask of slice s (from the top).
-  void air_slice(int64_t s, std::vector<uint8_t>& inside) const {
+  // The air mask of slice s (from the top): by the finder's own test, or by `air` (the lungs' looser one).
+  void air_slice(int64_t s, std::vector<uint8_t>& inside) const { air_slice(s, inside, air_); }
+  void air_slice(int64_t s, std::vector<uint8_t>& inside, const AirTest& air) const {
     inside.resize(static_cast<std::size_t>(nu_ * nv_));
     const int64_t k = slice_from_top(f_, s);
     const Grid& g = ct_.grid();
     visit_scalars(ct_, [&](const auto* p) {
       for (int64_t v = 0; v < nv_; ++v)
         for (int64_t u = 0; u < nu_; ++u)
-          inside[static_cast<std::size_t>(v * nu_ + u)] = air_(static_cast<double>(p[linear(g, f_, u, v, k)]));
+          inside[static_cast<std::size_t>(v * nu_ + u)] = air(static_cast<double>(p[linear(g, f_, u, v, k)]));
     });
   }
 
@@ -132,6 +133,10 @@ class TracheaFinder {
   double spacing_v() const { return sv_; }
   int64_t nu() const { return nu_; }
   int64_t nv() const { return nv_; }
+  // The slice axis nearer to the patient's left-right (u or v), and the slices' count.
+  bool lr_is_u() const { return lr_is_u_; }
+  int64_t slices() const { return f_.slices; }
+  int threads() const { return threads_; }
 
  private:
   const Volume& ct_;
@@ -145,8 +150,9 @@ class TracheaFinder {
 };
 
 // Links candidates of neighbouring slices (up to one slice skipped) whose centres are close into chains, and
-// returns the most trachea-like chain: the longest run that stays round and of one size.
-inline std::optional<Chain> best_chain(std::vector<Candidate>& cands, double su, double sv, double axial_mm) {
+// returns the trachea-like chains, runs that stay round and of one size over 15 mm or more, the most trachea-like
+// (the longest, then the roundest) first.
+inline std::vector<Chain> trachea_like_chains(std::vector<Candidate>& cands, double su, double sv, double axial_mm) {
   std::vector<Chain> chains;
   for (std::size_t i = 0; i < cands.size(); ++i) {
     Candidate& c = cands[i];
@@ -168,7 +174,7 @@ inline std::optional<Chain> best_chain(std::vector<Candidate>& cands, double su,
       chains.push_back({{static_cast<int>(i)}});
     }
   }
-  std::optional<Chain> best;
+  std::vector<Chain> out;
   for (Chain& ch : chains) {
     const Candidate& top = cands[static_cast<std::size_t>(ch.members.front())];
     const Candidate& bottom = cands[static_cast<std::size_t>(ch.members.back())];
@@ -182,11 +188,20 @@ inline std::optional<Chain> best_chain(std::vector<Candidate>& cands, double su,
     }
     // A trachea is a round tube of nearly constant calibre over several centimetres.
     if (ch.length_mm < 15.0 || ch.compactness < 0.45 || ch.max_area > 5.0 * ch.min_area) continue;
-    if (!best || ch.length_mm > best->length_mm ||
-        (ch.length_mm == best->length_mm && ch.compactness > best->compactness))
-      best = ch;
+    out.push_back(ch);
   }
-  return best;
+  // Stable: of equal chains, the one found first (the topmost) stays first, as best_chain had it.
+  std::stable_sort(out.begin(), out.end(), [](const Chain& a, const Chain& b) {
+    return a.length_mm > b.length_mm || (a.length_mm == b.length_mm && a.compactness > b.compactness);
+  });
+  return out;
+}
+
+// The most trachea-like chain by shape alone (trachea_like_chains' first), if any.
+inline std::optional<Chain> best_chain(std::vector<Candidate>& cands, double su, double sv, double axial_mm) {
+  std::vector<Chain> all = trachea_like_chains(cands, su, sv, axial_mm);
+  if (all.empty()) return std::nullopt;
+  return all.front();
 }
 
 }  // namespace ve::airway_internal
