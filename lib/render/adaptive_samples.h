@@ -12,7 +12,7 @@ namespace ve {
 
 // The levels that decide it, named per stage (render).
 struct AdaptiveSampleLevels {
-  // A neighbour's colour this far off the pixel's (the largest channel difference, 8-bit levels).
+  // The colour's second difference across the pixel (the largest channel's, 8-bit levels) above which it needs them.
   int colour_levels = 8;
   // A neighbour's depth off by more than this share of the pixel's depth, plus depth_step_mm (a silhouette over a
   // far wall; inside one smooth surface neighbouring depths differ by a small share).
@@ -21,7 +21,8 @@ struct AdaptiveSampleLevels {
 };
 
 // 1 for each pixel of `centre` (the centre pass's images) that needs the samples: a neighbour of its 3 x 3 block
-// with another object id, a depth step (or a hit beside a miss), or a colour contrast above the levels.
+// with another object id, a depth step (or a hit beside a miss), or a colour's second difference across it above the
+// level (an edge or a line; a smooth ramp averages to the centre's colour).
 std::vector<uint8_t> pixels_needing_samples(const FrameImages& centre, const AdaptiveSampleLevels& levels = {});
 
 }  // namespace ve
