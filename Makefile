@@ -7,7 +7,7 @@ CMAKE_ARGS ?=
 # Build and test dependencies, all from Debian.
 DEB_PACKAGES = cmake g++ make pkg-config libcli11-dev libopenimageio-dev nlohmann-json3-dev zlib1g-dev libdeflate-dev \
                libgdcm-dev libgtest-dev libgmock-dev googletest libbenchmark-dev \
-               openimageio-tools python3 python3-nibabel python3-numpy gnuplot-nox imagemagick fonts-dejavu-core \
+               openimageio-tools python3 python3-nibabel python3-numpy python3-openimageio gnuplot-nox imagemagick fonts-dejavu-core \
                ffmpeg parallel python3-pydicom python3-gdcm teem-apps jq
 FUZZ_PACKAGES = clang libclang-rt-14-dev
 

@@ -26,7 +26,7 @@ work=${TMPDIR:-/tmp}/ve-bench-scale
 peers=/work/shared/peers/render
 clinical=0
 with_peers=1
-fly_samples=4
+fly_samples=adaptive
 repeats=3
 while [[ $# -gt 0 ]]; do
   case $1 in

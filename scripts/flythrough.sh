@@ -4,14 +4,15 @@
 #
 #   scripts/flythrough.sh --ct SCAN [--segmentation SEG [--structures a,b,...] [--ml]] [--target-object NAME]
 #                         [--to carina|left|right|end|X,Y,Z] [--return] [--frames N] [--size WxH] [--output DIR]
-#                         [--build DIR] [--threads T] [--samples 1|4|9|16] [--mpr] [--demo]
+#                         [--build DIR] [--threads T] [--samples 1|4|9|16|adaptive] [--mpr] [--demo]
 #
 # SCAN: a volume file (NIfTI, NRRD, MetaImage) or a DICOM series folder. SEG: the background objects from a
 # segmentation made elsewhere, with its names and colours, instead of the default objects (vesegment scene chooses
 # every object and level and says why in scene-report.json). --target-object: the lesion drawn even where others hide
 # it, with its distances in stats.json.
 # --demo: the bundled chest-cta, 24 frames of 384x384 (what `make demo` runs). --samples: rays a pixel, for frames
-# meant to be watched (4 by default: the rotated grid; verender --help). Outputs in --output (default
+# meant to be watched (adaptive by default: the rotated grid's 4 only where a pixel's neighbourhood needs them;
+# verender --help). Outputs in --output (default
 # out/flythrough): airway.nrrd and airway.json (the landmarks), path.json, scene-labels.nrrd, scene.veoct, both.json
 # (the scene), frames/frame_NNNN.png, rays/rays_NNNN.png, stats.json (with the airway's diameter and area at each
 # eye), path-profile.png (the diameter along the path), contact-sheet.png, flythrough.mp4, and the wall coverage
@@ -24,7 +25,7 @@ out=$here/out/flythrough
 frames=100
 size=512x512
 threads=0
-samples=4
+samples=adaptive
 ct=
 to=carina
 back=()

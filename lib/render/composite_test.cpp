@@ -12,6 +12,7 @@
 
 #include "core/phantom.h"
 #include "render/render_testing.h"
+#include "render/adaptive_samples.h"
 #include "render/renderer.h"
 
 namespace ve {
@@ -506,6 +507,49 @@ TEST_F(TubeAndSphere, TheTargetIsDrawnWhereItIsHiddenAndMeasuredAlongTheCentreRa
   EXPECT_EQ(changed, interior) << "every pixel well inside the target's silhouette shows it";
   EXPECT_GT(interior, 200);
   EXPECT_GT(same_elsewhere, kSize * kSize / 2);
+}
+
+}  // namespace
+}  // namespace ve
+
+namespace ve {
+namespace {
+
+// --samples adaptive: the centre ray's frame, and the rotated grid's average only where pixels_needing_samples marks
+// a pixel; depth, ids and behind-wall stay the centre ray's. Thin vessels (sub-voxel tubes) behind the wall are where
+// the centre ray misses what a sample sees.
+TEST_F(TubeAndSphere, AdaptiveSamplesAreTheFullSamplesWhereMarkedAndTheCentreRayElsewhere) {
+  RenderOptions one, full, adaptive;
+  full.samples = adaptive.samples = 4;
+  adaptive.adaptive = true;
+  FrameStats sa;
+  const auto c = render(v_, nullptr, t_, scene_, camera_, Method::Cell, Intersection::Exact, kSize, nullptr, one);
+  const auto f = render(v_, nullptr, t_, scene_, camera_, Method::Cell, Intersection::Exact, kSize, nullptr, full);
+  const auto a = render(v_, nullptr, t_, scene_, camera_, Method::Cell, Intersection::Exact, kSize, &sa, adaptive);
+  const std::vector<uint8_t> marked = pixels_needing_samples(c);
+  EXPECT_EQ(sa.sampled_pixels, std::count(marked.begin(), marked.end(), uint8_t{1}));
+  EXPECT_GT(sa.sampled_pixels, 0);
+  EXPECT_LT(sa.sampled_pixels, kSize * kSize / 2);
+  EXPECT_EQ(a.depth, c.depth);
+  EXPECT_EQ(a.ids, c.ids);
+  EXPECT_EQ(a.behind_wall, c.behind_wall);
+  int within2 = 0, worst = 0;
+  for (std::size_t i = 0; i < marked.size(); ++i)
+    for (int k = 0; k < 3; ++k) {
+      const FrameImages& want = marked[i] ? f : c;
+      EXPECT_EQ(channel(a, i, k), channel(want, i, k)) << "pixel " << i;
+    }
+  for (std::size_t i = 0; i < marked.size(); ++i) {
+    int d = 0;
+    for (int k = 0; k < 3; ++k) d = std::max(d, std::abs(int(channel(a, i, k)) - int(channel(f, i, k))));
+    within2 += d <= 2;
+    worst = std::max(worst, d);
+  }
+  std::printf("adaptive samples: %lld of %d pixels sampled, %.3f %% within 2/255 of 4 samples, worst %d/255\n",
+              static_cast<long long>(sa.sampled_pixels), kSize * kSize, 100.0 * within2 / (kSize * kSize), worst);
+  // Against the full samples: the pixels no neighbourhood marks keep the centre ray, a level or two off theirs.
+  EXPECT_GE(within2, static_cast<int>(0.995 * kSize * kSize));
+  EXPECT_LE(worst, 16);
 }
 
 }  // namespace
