@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace fs = std::filesystem;
@@ -95,15 +96,25 @@ TEST_F(Cohort, OneBrokenScanFailsAloneAndIsInTheTable) {
   EXPECT_EQ(cta["name"], "cta");
   EXPECT_EQ(lidc["name"], "lidc");
   EXPECT_EQ(broken["name"], "broken");
-  for (const json* good : {&cta, &lidc}) {
+  // The wall's share seen within 20 mm of the path, measured on 2026-12-24 (commit 07158a2): 51.7 % on chest-cta
+  // (3169 of 6131 mm2) and 29.8 % on lidc-chest (1251 of 4200 mm2); the same on every run, as every step is
+  // deterministic. Within 3 points (3 % of chest-cta's wall is 184 mm2, a patch 14 mm across): a change of the
+  // airway, the path or the renderer that moves what the four frames see shows here.
+  const std::pair<const json*, double> measured[] = {{&cta, 51.7}, {&lidc, 29.8}};
+  for (const auto& [good, expected] : measured) {
+    SCOPED_TRACE((*good)["name"].get<std::string>());
     EXPECT_EQ((*good)["status"], "ok") << good->dump();
     EXPECT_EQ((*good)["exit_code"], 0);
     EXPECT_EQ((*good)["frames"], 4);
     EXPECT_EQ((*good)["error"], "");
-    // The wall's share seen within 20 mm of the path: four frames see some of it, never all.
     ASSERT_TRUE((*good)["coverage"].is_number()) << good->dump();
-    EXPECT_GT((*good)["coverage"].get<double>(), 0);
-    EXPECT_LT((*good)["coverage"].get<double>(), 100);
+    const double coverage = (*good)["coverage"].get<double>();
+    EXPECT_NEAR(coverage, expected, 3.0);
+    // The table's number is the scan's own coverage.json, its seen area over its wall area, to one decimal.
+    const json file = json::parse(slurp(out / (*good)["name"].get<std::string>() / "coverage.json"));
+    const double percent = 100 * file["seen_area_mm2"].get<double>() / file["wall_area_mm2"].get<double>();
+    EXPECT_NEAR(file["coverage_percent"].get<double>(), percent, 1e-9);
+    EXPECT_NEAR(coverage, percent, 0.05 + 1e-9);
   }
   EXPECT_EQ(broken["status"], "failed");
   EXPECT_EQ(broken["exit_code"], 1);

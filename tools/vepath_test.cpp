@@ -322,20 +322,37 @@ TEST_F(Vepath, CommandLineMistakesAreUsageErrors) {
   EXPECT_NE(v.out.find(VE_VERSION), std::string::npos);
 }
 
-// The committed trachea fly-through is what the documented command makes, and it stays in the airway.
-TEST_F(Vepath, CommittedTracheaPathIsReproducedAndStaysInTheAir) {
+// A change detector, not a check of correctness: trachea-lumen-path.json was made by vepath itself, so that the
+// same command still makes it to 1e-6 says only that nothing changed (verender_shard_test renders this file). What
+// the path must be is checked against the scan in CommittedTracheaPathStaysInTheAirEvenlySpacedWithASteadyUp.
+TEST_F(Vepath, ChangeDetectorTheDocumentedCommandStillMakesTheCommittedTracheaPath) {
   const Outcome r = run("--lumen-from-ct " + kCt + " " + kTracheaArgs + " --output " + path("trachea.json"));
   ASSERT_EQ(r.code, 0) << r.err;
   const ve::Volume ct = ve::read_volume(kCt);
   const auto made = ve::read_camera_path(path("trachea.json"), ct.grid());
   const auto committed = ve::read_camera_path(kTracheaPath, ct.grid());
   ASSERT_EQ(made.size(), committed.size());
-  ASSERT_EQ(made.size(), 100u);
   for (std::size_t i = 0; i < made.size(); ++i) {
     EXPECT_LT(norm(sub(made[i].eye, committed[i].eye)), 1e-6) << i;
     EXPECT_LT(norm(sub(made[i].look_at, committed[i].look_at)), 1e-6) << i;
     EXPECT_LT(norm(sub(made[i].up, committed[i].up)), 1e-6) << i;
-    const Vec3 idx = ct.grid().world_to_index(made[i].eye);
+  }
+}
+
+// The committed path against the scan and its own documented command, not against vepath: it runs from --from to
+// --to, every eye is in the air of the lumen, the eyes are evenly spaced and look ahead along the path, and the up
+// vector is perpendicular to the view and turns smoothly.
+TEST_F(Vepath, CommittedTracheaPathStaysInTheAirEvenlySpacedWithASteadyUp) {
+  const ve::Volume ct = ve::read_volume(kCt);
+  const auto frames = ve::read_camera_path(kTracheaPath, ct.grid());
+  ASSERT_EQ(frames.size(), 100u);  // --frames 100
+  // The first eye is --from 46,59,160 and the last --to 30,76,110 (voxel indices), both in the lumen.
+  const Vec3 from = ct.grid().index_to_world({46, 59, 160}), to = ct.grid().index_to_world({30, 76, 110});
+  EXPECT_LT(norm(sub(frames.front().eye, from)), 1e-3);
+  EXPECT_LT(norm(sub(frames.back().eye, to)), 1e-3);
+  double length = 0;
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    const Vec3 idx = ct.grid().world_to_index(frames[i].eye);
     const double hu = ct.value(std::llround(idx[0]), std::llround(idx[1]), std::llround(idx[2]));
     // Air, well clear of the wall (soft tissue is above -100 HU). Not "below -900" everywhere: inside the right main
     // bronchus noise leaves voxels of -850 to -900 HU among the lumen, and the section centroid may land on one.
@@ -343,9 +360,22 @@ TEST_F(Vepath, CommittedTracheaPathIsReproducedAndStaysInTheAir) {
     if (idx[2] > 125) {
       EXPECT_LT(hu, -900) << "frame " << i;  // the trachea itself is clean
     }
+    if (i + 1 < frames.size()) {
+      const Vec3 step = sub(frames[i + 1].eye, frames[i].eye), view = sub(frames[i].look_at, frames[i].eye);
+      length += norm(step);
+      // Looking ahead: the view points along the path, within 45.6 degrees (cos 0.7) of the step to the next eye;
+      // measured 42.6 degrees at worst, at the carina, where the look-at point ahead is already in the bronchus.
+      EXPECT_GT(dot(step, view), 0.7 * norm(step) * norm(view)) << "frame " << i;
+    }
   }
-  EXPECT_LT(spacing_spread(made), 0.01);
-  expect_steady_up(made);
+  // The straight line from the first eye to the last (82.8 mm) is a lower bound of the path's length; the centre
+  // line bends at the carina into the right main bronchus, measured 1.108 times the chord (91.7 mm): a path that
+  // wanders off the centre line, or a shortcut through the wall, leaves 1.10 to 1.12.
+  const double chord = norm(sub(frames.back().eye, frames.front().eye));
+  EXPECT_GT(length, 1.10 * chord);
+  EXPECT_LT(length, 1.12 * chord);
+  EXPECT_LT(spacing_spread(frames), 0.01);  // evenly spaced along the arc: within 1 % of the mean step
+  expect_steady_up(frames);
 }
 
 }  // namespace

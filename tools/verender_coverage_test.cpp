@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -83,8 +84,18 @@ TEST_F(VerenderCoverage, OutputsAndShardsMergedAsTheSingleRun) {
             0)
       << err_;
   const auto all = nlohmann::json::parse(slurp(path("all.json")));
-  EXPECT_GT(all["coverage_percent"].get<double>(), 20);
-  EXPECT_LT(all["coverage_percent"].get<double>(), 100);  // behind the first eye is never seen
+  // The share of the wall seen, from the geometry: the wall is the tube's lumen surface, radius 7 mm, over the grid's
+  // 89 mm. The eyes, 5 mm apart on the axis from z = 10 to 65, look along it with 40 degrees each side of the view
+  // in x and in y; each sees the wall from where it enters the view, r max(|cos phi|, |sin phi|) / tan 40 ahead at
+  // azimuth phi, to where the ray meets it 75 degrees off face-on (r tan 75 = 26 mm ahead, under the 50 mm limit), so
+  // that the eyes' views overlap and only the wall behind the first one's view is missed: the first 10 mm and, on
+  // average over phi, r (2 sqrt 2 / pi) / tan 40 = 7.5 mm more, 80.3 % seen (80.5 % measured on 2026-12-24). The
+  // cells are 1 mm: the two ends of the seen wall each move by up to a cell, 1.1 % of the wall.
+  const double r = 7, tan40 = std::tan(40 * M_PI / 180);
+  const double predicted = 100 * (1 - (10 + r * 2 * std::sqrt(2.0) / M_PI / tan40) / 89);
+  const double seen = all["coverage_percent"].get<double>();
+  std::printf("wall seen %.2f %%, %.2f %% predicted\n", seen, predicted);
+  EXPECT_NEAR(seen, predicted, 2.2);
   EXPECT_EQ(all["frames"].size(), 12u);
   const auto stats = nlohmann::json::parse(slurp(path("stats.json")));
   // Each frame's own share: no frame sees more than all frames together, and some frame sees something.

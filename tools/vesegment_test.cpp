@@ -71,19 +71,29 @@ double dice_of(const ve::Volume& labels, uint32_t label, const ve::Volume& ref) 
   return ve::dice(labels, label, ref, 1);
 }
 
-TEST_F(Vesegment, AortaFromTheCommittedMarkersMatchesTheReference) {
+// A regression test, not agreement with an independent reference: aorta-markers.json was derived from ref-aorta
+// itself (its description says how), so a high Dice against ref-aorta is circular and says only that the markers
+// still give back the mask they came from. Agreement with the reference is the hand-placed markers' test below.
+// Measured on 2026-12-24: Dice 0.890, 82325 voxels (277.8 ml, against ref-aorta's 72810).
+TEST_F(Vesegment, RegressionMarkersDerivedFromRefAortaStillGiveItBack) {
   const Outcome r = run("markers --input " + kCt + " --markers " + kAortaMarkers + " --keep 1 --output " +
                     path("aorta.nrrd") + " --report " + path("aorta.json"));
   ASSERT_EQ(r.code, 0) << r.err;
   const ve::Volume labels = ve::read_volume(path("aorta.nrrd"));
   EXPECT_EQ(labels.type(), ve::ScalarType::UInt8);
   const double d = dice_of(labels, 1, ve::read_volume(kAorta));
-  std::printf("aorta Dice against ref-aorta: %.4f\n", d);
-  EXPECT_GE(d, 0.85);
+  std::printf("aorta Dice against ref-aorta (markers derived from it): %.4f\n", d);
+  EXPECT_GE(d, 0.88);  // 0.890 measured: a drop of a hundredth is a change in the watershed, not noise
+  int64_t voxels = 0;
+  for (int64_t i = 0; i < labels.grid().voxel_count(); ++i) voxels += labels.value(i) == 1;
   const auto rep = nlohmann::json::parse(slurp(path("aorta.json")));
   ASSERT_EQ(rep["objects"].size(), 1u);  // --keep 1
   EXPECT_EQ(rep["objects"][0]["label"], 1);
-  EXPECT_GT(rep["objects"][0]["volume_ml"].get<double>(), 200.0);
+  // The report's volume is the label's voxels at 1.5 mm on a side, 3.375 mm3 each, and within 3 % of the 277.8 ml
+  // measured: for a tube 25 to 30 mm across, as the aorta is, one voxel more or less all round is 20 to 25 %.
+  const double ml = rep["objects"][0]["volume_ml"].get<double>();
+  EXPECT_NEAR(ml, static_cast<double>(voxels) * 3.375 / 1000, 1e-6);
+  EXPECT_NEAR(ml, 277.8, 0.03 * 277.8);
   EXPECT_TRUE(rep["objects"][0]["bounding_box"].contains("world_min"));
   EXPECT_GT(rep["resources"]["peak_memory_mib"].get<double>(), 0.0);
   EXPECT_TRUE(rep["resources"].contains("wall_seconds"));

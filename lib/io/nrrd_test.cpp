@@ -1,3 +1,8 @@
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
 #include "io/gzip.h"
 #include "io/volume_io_detail.h"
 #include "io/volume_io.h"
@@ -48,7 +53,8 @@ TEST(Nrrd, WrittenFilesReadBackForEveryTypeAndOrientation) {
   }
 }
 
-TEST(Nrrd, WriterHeaderIsWhatSlicerExpects) {
+// What our writer puts in the header, on a flipped int16 volume: the type, the geometry in LPS, gzip, the byte order.
+TEST(Nrrd, WriterHeaderNamesTypeGeometryInLpsAndEncoding) {
   TempDir dir;
   const std::string path = dir.file("s.nrrd");
   write_volume(small_volume(), path);
@@ -58,6 +64,66 @@ TEST(Nrrd, WriterHeaderIsWhatSlicerExpects) {
                            "space directions: (0.5,0,0) (0,-0.75,0) (0,0,-2.5)\n", "encoding: gzip\n",
                            "endian: little\n", "space origin: (10,-20,30.5)\n"})
     EXPECT_NE(text.find(line), std::string::npos) << line;
+}
+
+// The header's fields ("key: value" lines; not comments, not "key:=value" pairs), by key.
+std::map<std::string, std::string> nrrd_fields(const std::string& path) {
+  const std::string bytes = read_bytes(path);
+  std::istringstream in(bytes.substr(0, bytes.find("\n\n")));
+  std::map<std::string, std::string> out;
+  std::string line;
+  std::getline(in, line);  // the magic
+  while (std::getline(in, line)) {
+    const std::size_t colon = line.find(": ");
+    if (line.empty() || line[0] == '#' || line.find(":=") != std::string::npos || colon == std::string::npos) continue;
+    out[line.substr(0, colon)] = line.substr(colon + 2);
+  }
+  return out;
+}
+
+std::vector<double> numbers_in(const std::string& text) {
+  std::vector<double> out;
+  std::string t = text;
+  for (char& ch : t)
+    if (ch == '(' || ch == ')' || ch == ',') ch = ' ';
+  std::istringstream in(t);
+  for (std::string w; in >> w;)
+    if (w != "none") out.push_back(std::stod(w));
+  return out;
+}
+
+// Against a header 3D Slicer wrote itself (testdata/slicer-seg/Segmentation.seg.nrrd, through teem): its voxels and
+// grid, written by write_volume, give Slicer's fields. The type by another of NRRD's names for it (the format's
+// specification lists "uchar", "unsigned char", "uint8" and "uint8_t" as one type); the geometry to a double's
+// precision, as we print the shortest text that reads back to the same double and teem prints 17 digits; and one
+// field more, "endian", which the specification makes optional for one-byte types and teem leaves out.
+TEST(Nrrd, WriterHeaderHasTheFieldsSlicerWrites) {
+  const std::string slicer = std::string(VE_TESTDATA_DIR) + "/slicer-seg/Segmentation.seg.nrrd";
+  ASSERT_TRUE(fs::is_regular_file(slicer)) << slicer << " is missing: it ships in testdata/slicer-seg";
+  TempDir dir;
+  const std::string ours = dir.file("ours.nrrd");
+  const Volume v = read_nrrd(slicer);
+  write_volume(v, ours);
+  const auto theirs = nrrd_fields(slicer), mine = nrrd_fields(ours);
+  ASSERT_EQ(theirs.at("type"), "unsigned char");
+  EXPECT_EQ(mine.at("type"), "uint8");
+  for (const char* key : {"dimension", "space", "sizes", "kinds", "encoding"}) {
+    ASSERT_TRUE(theirs.count(key)) << key;
+    EXPECT_EQ(mine.count(key) ? mine.at(key) : "(none)", theirs.at(key)) << key;
+  }
+  for (const char* key : {"space directions", "space origin"}) {
+    ASSERT_TRUE(theirs.count(key) && mine.count(key)) << key;
+    const auto a = numbers_in(theirs.at(key)), b = numbers_in(mine.at(key));
+    ASSERT_EQ(a.size(), b.size()) << key;
+    for (std::size_t i = 0; i < a.size(); ++i) EXPECT_NEAR(b[i], a[i], 1e-13 * std::max(1.0, std::abs(a[i]))) << key;
+  }
+  for (const auto& [key, value] : mine) {
+    if (key == "endian") continue;
+    EXPECT_TRUE(theirs.count(key)) << "we write '" << key << ": " << value << "', Slicer does not";
+  }
+  EXPECT_EQ(mine.at("endian"), "little");
+  // And the voxels read back the same.
+  expect_same_voxels(v, read_nrrd(ours));
 }
 
 TEST(Nrrd, RawAndGzipInBothByteOrders) {

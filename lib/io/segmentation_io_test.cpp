@@ -219,7 +219,7 @@ TEST(SlicerSegmentation, KeysComeInSlicersSortedOrder) {
 
 TEST(SlicerSegmentation, SlicersOwnFileGivesItsSegmentsExactly) {
   const std::string path = slicer_file("Segmentation.seg.nrrd");
-  if (!std::filesystem::exists(path)) GTEST_SKIP() << path << " is not here";
+  ASSERT_NO_FATAL_FAILURE(assert_slicer_file(path));
   const Segmentation seg = read_segmentation(path);
   const Volume raw = read_nrrd(path);
   ASSERT_EQ(seg.layers.size(), 1u);
@@ -260,7 +260,7 @@ void expect_slicer_lines(const std::string& slicer, const std::string& ours) {
 
 TEST(SlicerSegmentation, SlicersLayeredFileKeepsOverlapsAndWritesBackInItsFormat) {
   const std::string path = slicer_file("SegmentationOverlapping.seg.nrrd");
-  if (!std::filesystem::exists(path)) GTEST_SKIP() << path << " is not here";
+  ASSERT_NO_FATAL_FAILURE(assert_slicer_file(path));
   const Segmentation seg = read_segmentation(path);
   const io::NrrdContents raw = io::read_nrrd_contents(path, {}, 8);
   ASSERT_EQ(seg.layers.size(), 2u);
@@ -290,7 +290,7 @@ TEST(SlicerSegmentation, SlicersLayeredFileKeepsOverlapsAndWritesBackInItsFormat
   for (std::size_t s = 0; s < 8; ++s) expect_same_mask(seg.mask(s), back.mask(s));
 
   const std::string flat_path = slicer_file("Segmentation.seg.nrrd");
-  if (!std::filesystem::exists(flat_path)) return;
+  ASSERT_NO_FATAL_FAILURE(assert_slicer_file(flat_path));
   write_segmentation(read_segmentation(flat_path), dir.file("flat.seg.nrrd"));
   expect_slicer_lines(nrrd_header(flat_path), nrrd_header(dir.file("flat.seg.nrrd")));
 }

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdlib>
+#include <filesystem>
 #include <string>
 
 #include "io/gzip.h"
@@ -12,9 +13,12 @@
 
 namespace ve::testing {
 
-// The two files 3D Slicer wrote (slicerio's test data), beside the project; tests that need them skip without.
-inline std::string slicer_file(const char* name) {
-  return std::string(VE_SOURCE_DIR) + "/../shared/data/slicer-seg/" + name;
+// The two files 3D Slicer wrote (slicerio's test data, testdata/slicer-seg; provenance in testdata/PROVENANCE.md).
+// They ship with the project, so a test that needs one fails, naming it, when it is missing.
+inline std::string slicer_file(const char* name) { return std::string(VE_TESTDATA_DIR) + "/slicer-seg/" + name; }
+
+inline void assert_slicer_file(const std::string& path) {
+  ASSERT_TRUE(std::filesystem::is_regular_file(path)) << path << " is missing: it ships in testdata/slicer-seg";
 }
 
 // An axis-aligned grid as Slicer's files have it (i to the right and j to the front, so LPS directions are

@@ -22,9 +22,24 @@ std::vector<std::string> files_in(const fs::path& dir) {
   return out;
 }
 
+// The machine's physical memory from the kernel's own account, /proc/meminfo's MemTotal (kB), not from sysconf as
+// the library reads it: the kernel derives both from the same page count, so half of it is the limit to the byte.
+uint64_t mem_total_bytes() {
+  std::ifstream in("/proc/meminfo");
+  for (std::string key; in >> key;) {
+    uint64_t kb = 0;
+    std::string unit;
+    in >> kb >> unit;
+    if (key == "MemTotal:" && unit == "kB") return kb * 1024;
+  }
+  return 0;
+}
+
 TEST(VolumeIo, DefaultMemoryLimitIsHalfTheMachine) {
-  EXPECT_GT(ReadOptions::default_memory_limit(), uint64_t{1} << 28);
-  EXPECT_EQ(ReadOptions{}.max_bytes, ReadOptions::default_memory_limit());
+  const uint64_t total = mem_total_bytes();
+  ASSERT_GT(total, 0u) << "no MemTotal in /proc/meminfo";
+  EXPECT_EQ(ReadOptions::default_memory_limit(), total / 2);
+  EXPECT_EQ(ReadOptions{}.max_bytes, total / 2);
 }
 
 TEST(VolumeIo, ReadVolumeChoosesByExtensionThenByContent) {
@@ -115,6 +130,9 @@ std::vector<std::string> testdata_volumes() {
       continue;
     }
     const std::string p = e.path().string();
+    // 3D Slicer's layered segmentation is a 4D NRRD, not a scalar volume: read_volume refuses it by design, and
+    // segmentation_io_test reads it (the flat Segmentation.seg.nrrd is a 3D label volume and stays here).
+    if (e.path().filename() == "SegmentationOverlapping.seg.nrrd") continue;
     const auto ends = [&](const char* s) { return p.size() >= std::strlen(s) && p.compare(p.size() - std::strlen(s), std::string::npos, s) == 0; };
     if (e.is_directory() && is_dicom_folder(e.path())) out.push_back(p);
     if (e.is_regular_file() && (ends(".nii") || ends(".nii.gz") || ends(".nrrd") || ends(".nhdr"))) out.push_back(p);

@@ -8,6 +8,7 @@
 #include <map>
 #include <random>
 #include <set>
+#include <vector>
 
 namespace ve {
 namespace {
@@ -199,17 +200,63 @@ TEST(Octree, FrontToBackOrderNeverPutsAnOccluderLater) {
   }
 }
 
+// An object's sparse tree holds the macro-cells its voxels lie in and their ancestors, no more: an object listed
+// but absent from the labels has no node at all, a one-voxel object inside a macro-cell one node a level, and a
+// voxel on a macro-cell corner (shared by the 8 macro-cells around it, which have one parent) 8 leaves and then one
+// node a level. 64^3 voxels, 63 cells a side, macro-cells of 4: 16, 8, 4, 2 and 1 nodes a side, 5 levels.
 TEST(Octree, AbsentObjectsCostNothing) {
   Grid g;
   g.size = {64, 64, 64};
   std::mt19937 rng(5);
   Volume scan = random_scan(rng, g);
   Volume labels(g, ScalarType::UInt8);
-  labels.set_value(g.linear_index(10, 10, 10), 1);  // a one-voxel object
-  const Octree t = Octree::build(scan, &labels, {}, 4);
-  ASSERT_EQ(t.objects().size(), 1u);
-  // One voxel on a macro-cell corner is shared by up to 8 macro-cells; with their ancestors that is a handful.
-  EXPECT_LE(t.objects()[0].nodes.size(), 8u * t.levels().size());
+  labels.set_value(g.linear_index(10, 10, 10), 1);  // inside macro-cell (2, 2, 2), which spans voxels 8..12
+  labels.set_value(g.linear_index(12, 12, 12), 2);  // the corner shared by macro-cells (2..3, 2..3, 2..3)
+  ObjectField one, corner, absent;
+  one.label = 1;
+  corner.label = 2;
+  absent.label = 3;
+  OctreeBuildStats stats;
+  const Octree t = Octree::build(scan, &labels, {one, corner, absent}, 4, &stats);
+  const std::size_t levels = t.levels().size();
+  ASSERT_EQ(levels, 5u);
+  ASSERT_EQ(t.objects().size(), 3u);
+  EXPECT_EQ(t.object(1)->nodes.size(), levels);
+  EXPECT_EQ(t.object(2)->nodes.size(), 8 + (levels - 1));
+  EXPECT_TRUE(t.object(3)->nodes.empty());
+  EXPECT_EQ(stats.object_nodes, static_cast<int64_t>(levels + 8 + (levels - 1)));
+  // The absent object has no surface anywhere, at any threshold.
+  for (double threshold : {-1000.0, 0.0, 1000.0}) EXPECT_TRUE(t.active_macro_cells(3, threshold, {32, 32, 32}).empty());
+  // The leaves, found by walking each tree down from its root through the child masks.
+  const auto leaves = [&](uint32_t label) {
+    const auto& nodes = t.object(label)->nodes;
+    std::set<Int3> out;
+    struct At {
+      std::size_t node;
+      int level;
+      Int3 c;
+    };
+    std::vector<At> stack{{0, static_cast<int>(levels) - 1, {0, 0, 0}}};
+    while (!stack.empty()) {
+      const At a = stack.back();
+      stack.pop_back();
+      if (a.level == 0) {
+        out.insert(a.c);
+        continue;
+      }
+      uint32_t next = nodes[a.node].first_child;
+      for (int b = 0; b < 8; ++b)
+        if (nodes[a.node].child_mask & (1u << b))
+          stack.push_back({next++, a.level - 1, {2 * a.c[0] + (b & 1), 2 * a.c[1] + ((b >> 1) & 1), 2 * a.c[2] + ((b >> 2) & 1)}});
+    }
+    return out;
+  };
+  EXPECT_EQ(leaves(1), (std::set<Int3>{{2, 2, 2}}));
+  std::set<Int3> around;
+  for (int z = 2; z <= 3; ++z)
+    for (int y = 2; y <= 3; ++y)
+      for (int x = 2; x <= 3; ++x) around.insert({x, y, z});
+  EXPECT_EQ(leaves(2), around);
 }
 
 TEST(Octree, SerializationRoundTripsAndRejectsDamage) {

@@ -2,10 +2,18 @@
 
 #include <gtest/gtest.h>
 
+#include <signal.h>
+#include <time.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
 #include <csignal>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <random>
+#include <thread>
 
 #include "core/interrupt.h"
 #include "core/phantom.h"
@@ -407,37 +415,92 @@ TEST(Renderer, CameraInsideAnOpaqueObjectSeesItsInsideWall) {
   expect_cell_equals_conventional(v, nullptr, t, one_surface(0), c, 64, "inside an opaque sphere");
 }
 
-// A signal that arrives while a frame is rendered ends the frame at the next tile (an 8192 x 8192 frame takes
-// seconds): render throws Interrupted instead of finishing. Run in a child process, as the signal flag is global.
-TEST(RendererDeathTest, ASignalEndsTheFrameBeingRendered) {
+double process_cpu_seconds() {
+  timespec ts{};
+  ::clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+// The body of the death test below, in the child process: renders a frame whole, then again while another thread
+// sends SIGTERM half-way through the frame's CPU time. Exits 3 when render() threw Interrupted with some of the
+// frame's tiles finished, exactly as in the whole frame, and the others never started.
+[[noreturn]] void render_and_signal_mid_frame(const Volume& v, const Octree& t, const CameraFrame& c, Method m) {
+  install_interrupt_handlers();
+  RenderOptions o;
+  o.method = m;
+  o.threads = 2;
+  o.tile_size = 16;
+  // A frame big enough to cost at least 0.2 s of CPU (more under the sanitizers), so that half of it is far longer
+  // than the 0.2 ms the signaller sleeps between looks at the clock. Timed on its second run: the first allocates
+  // and clears the renderer's and the images' buffers, which the interrupted run below finds ready.
+  Renderer r(v, nullptr, t, one_surface(0), o);
+  int size = 128;
+  double cost = 0;
+  FrameImages whole, img;
+  while (true) {
+    whole.width = whole.height = size;
+    r.render(c, whole);
+    const double c0 = process_cpu_seconds();
+    r.render(c, whole);
+    cost = process_cpu_seconds() - c0;
+    if (cost >= 0.2 || size >= 4096) break;
+    size *= 2;
+  }
+  const std::size_t pixels = static_cast<std::size_t>(size) * static_cast<std::size_t>(size);
+  img.width = img.height = size;
+  r.render(c, img);
+  // A tile that starts is cleared first (ids to kNoObject) and then filled in: one that never started keeps this.
+  constexpr uint16_t kUntouched = 12345;
+  img.ids.assign(pixels, kUntouched);
+  std::atomic<bool> started{false};
+  // Process CPU time, not wall time: on a busy machine the frame's threads may wait, but they cannot work without
+  // the clock advancing, so the signal comes after about half of the frame's work whatever the load.
+  std::thread signaller([&] {
+    while (!started.load()) std::this_thread::yield();
+    const double c0 = process_cpu_seconds();
+    while (process_cpu_seconds() - c0 < cost / 2) std::this_thread::sleep_for(std::chrono::microseconds(200));
+    ::kill(::getpid(), SIGTERM);
+  });
+  bool thrown = false;
+  started = true;
+  try {
+    r.render(c, img);
+  } catch (const Interrupted&) {
+    thrown = true;
+  }
+  signaller.join();
+  std::size_t done = 0, differ = 0;
+  for (std::size_t i = 0; i < pixels; ++i) {
+    if (img.ids[i] == kUntouched) continue;
+    ++done;
+    const bool same_depth = img.depth[i] == whole.depth[i] || (std::isinf(img.depth[i]) && std::isinf(whole.depth[i]));
+    differ += !same_depth || img.ids[i] != whole.ids[i] || img.rgb[3 * i] != whole.rgb[3 * i];
+  }
+  std::fprintf(stderr, "%dx%d frame of %.3f s CPU: thrown %d, %zu of %zu pixels finished, %zu differ\n", size, size,
+               cost, thrown ? 1 : 0, done, pixels, differ);
+  if (!thrown) std::exit(4);                    // the frame ran to its end
+  if (done == 0 || done == pixels) std::exit(5);  // not mid-frame
+  if (done % (16 * 16) != 0 || differ != 0) std::exit(6);  // a tile cut short, or finished wrongly
+  std::fprintf(stderr, "interrupted mid-frame\n");
+  std::exit(3);
+}
+
+// A signal that arrives from another thread while a frame is being rendered ends the frame at the next tile (an
+// 8192 x 8192 frame takes seconds): render throws Interrupted instead of finishing, the tiles finished by then are
+// those of the whole frame, and the rest were never started. Run in a child process, as the signal flag is global
+// and stays set.
+TEST(RendererDeathTest, ASignalFromAnotherThreadEndsTheFrameBeingRendered) {
   GTEST_FLAG_SET(death_test_style, "threadsafe");
   const Grid g = cube_grid(24, 1.0);
   const Volume v = sample_phantom(sphere_phantom({11.5, 11.5, 11.5}, 6.0, 50.0, 800.0), g, ScalarType::Int16);
   const Octree t = Octree::build(v, nullptr, {}, 4);
   CameraFrame c;
-  c.eye = {11.5, -20, 11.5};
+  c.eye = {11.5, -2, 11.5};  // close: the sphere fills most of the frame, so that every tile has work
   c.look_at = {11.5, 11.5, 11.5};
   c.up = {0, 0, 1};
   for (const Method m : {Method::Cell, Method::Conventional}) {
-    EXPECT_EXIT(
-        {
-          install_interrupt_handlers();
-          std::raise(SIGTERM);
-          RenderOptions o;
-          o.method = m;
-          o.threads = 2;
-          o.tile_size = 16;
-          Renderer r(v, nullptr, t, one_surface(0), o);
-          FrameImages img;
-          img.width = img.height = 64;
-          try {
-            r.render(c, img);
-          } catch (const Interrupted&) {
-            std::exit(3);
-          }
-          std::exit(0);
-        },
-        ::testing::ExitedWithCode(3), "");
+    SCOPED_TRACE(m == Method::Cell ? "cell" : "conventional");
+    EXPECT_EXIT(render_and_signal_mid_frame(v, t, c, m), ::testing::ExitedWithCode(3), "interrupted mid-frame");
   }
 }
 

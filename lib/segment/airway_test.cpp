@@ -131,7 +131,8 @@ const Vec3 kChestCtaCarina{-71.658 + 1.5 * 44, -255.658 + 1.5 * 74, 540.2 + 1.5 
 
 TEST(AirwayChestCta, TracheaCarinaAndMainBronchiMatchTheMeasuredLandmarks) {
   const std::string path = std::string(VE_TESTDATA_DIR) + "/chest-cta/ct.nii.gz";
-  const AirwaySegmentation r = segment_airway(read_volume(path), {}, path);
+  const Volume ct = read_volume(path);
+  const AirwaySegmentation r = segment_airway(ct, {}, path);
   ASSERT_TRUE(r.tree.carina);
   EXPECT_LT(distance(*r.tree.carina, kChestCtaCarina), 5.0);
   ASSERT_TRUE(r.tree.left_main_bronchus && r.tree.right_main_bronchus);
@@ -141,8 +142,26 @@ TEST(AirwayChestCta, TracheaCarinaAndMainBronchiMatchTheMeasuredLandmarks) {
   EXPECT_LT((*r.tree.right_main_bronchus)[2], kChestCtaCarina[2]);
   // The trachea reaches the scan's top slice (k = 163) at about i = 46.5, j = 58.7.
   EXPECT_LT(distance(r.tree.trachea_top, {-71.658 + 1.5 * 46.5, -255.658 + 1.5 * 58.7, 540.2 + 1.5 * 163}), 5.0);
-  EXPECT_GT(r.volume_ml, 15.0);
-  EXPECT_LT(r.volume_ml, 60.0);
+  // The volume is the lumen's voxels at 1.5 mm on a side (3.375 mm3 each).
+  int64_t voxels = 0;
+  for (uint8_t v : r.lumen) voxels += v != 0;
+  EXPECT_EQ(r.voxels, voxels);
+  EXPECT_NEAR(r.volume_ml, static_cast<double>(voxels) * 3.375 / 1000, 1e-9);
+  // The trachea from 8 mm above the carina (k = 119.5), where it stops widening into the two bronchi, to the top
+  // slice: a tube 14 to 20 mm across, so each of these 39 slices holds 70 to 140 voxels of 2.25 mm2 (measured 88 to
+  // 124 at the threshold chosen, -825 HU).
+  const Grid& g = ct.grid();
+  for (int64_t k = 125; k < g.size[2]; ++k) {
+    int64_t n = 0;
+    for (int64_t j = 0; j < g.size[1]; ++j)
+      for (int64_t i = 0; i < g.size[0]; ++i) n += r.lumen[static_cast<std::size_t>(g.linear_index(i, j, k))] != 0;
+    EXPECT_GE(n, 70) << "slice " << k;
+    EXPECT_LE(n, 140) << "slice " << k;
+  }
+  // The whole airway, measured on 2026-12-24: 26.6 ml (7895 voxels), 15.2 ml of it the trachea down to the carina
+  // and 5.6 and 5.8 ml the trees of the two main bronchi. Within 10 %: losing a main bronchus's tree takes 21 %, and
+  // a leak into a lung adds hundreds of ml.
+  EXPECT_NEAR(r.volume_ml, 26.6, 0.1 * 26.6);
 }
 
 // CT numbers stored without their rescale (uint16, HU + 1024, below -1024 clamped to 0), as a converter that drops
