@@ -93,11 +93,14 @@ TEST(SegmentationReport, ResourcesAreTheRunsOwnTimesAndPeakMemory) {
   EXPECT_LE(cpu, cpu_after - cpu_before + 1e-3);
   EXPECT_GE(cpu, 0.1);
   EXPECT_LT(cpu, wall);  // the sleep costs no CPU
-  // getrusage's ru_maxrss is the kernel's VmHWM: between the two reads around it, and above the 64 MiB touched.
+  // getrusage's ru_maxrss is the kernel's high-water mark, as VmHWM is: between the two reads around it, and above
+  // the 64 MiB touched. The kernel folds each thread's page counts into the process's in batches, so the two may
+  // differ by a few dozen pages (measured here: ru_maxrss up to 0.03 MiB below VmHWM read just before it).
+  constexpr double kRssBatchMib = 0.5;
   const double peak = j["peak_memory_mib"].get<double>();
   ASSERT_GT(hwm_before, 0) << "no VmHWM in /proc/self/status";
-  EXPECT_GE(peak, hwm_before);
-  EXPECT_LE(peak, hwm_after);
+  EXPECT_GE(peak, hwm_before - kRssBatchMib);
+  EXPECT_LE(peak, hwm_after + kRssBatchMib);
   EXPECT_GE(peak, 64.0);
 }
 
