@@ -137,16 +137,18 @@ void Renderer::Impl::blur_openness(int w, int h) {
 void Renderer::Impl::render_target(const CameraFrame& camera, FrameImages& out, FrameStats& st) {
   const int w = out.width, h = out.height;
   const std::size_t np = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
-  // The target alone, opaque, with no wall to open and nothing to tint: its pass finds it wherever it lies in view.
+  // The target alone, opaque, with no wall to open, nothing to tint and no depth cue (a lesion far behind the wall is
+  // drawn in its own colour, not faded to the background): its pass finds it wherever it lies in view.
   std::swap(surfaces, target_runtime);
-  const bool opening = wall_opening, tinted = tint;
-  wall_opening = tint = false;
+  const bool opening = wall_opening, tinted = tint, cued = depth_cue;
+  wall_opening = tint = depth_cue = false;
   target_images.width = w;
   target_images.height = h;
   const FrameStats pass = render_pass(camera, target_images, options.pixel_offset[0], options.pixel_offset[1]);
   std::swap(surfaces, target_runtime);
   wall_opening = opening;
   tint = tinted;
+  depth_cue = cued;
   st.local_rays += pass.local_rays;
   st.ray_packets += pass.ray_packets;
   st.macro_cells_rasterized += pass.macro_cells_rasterized;
