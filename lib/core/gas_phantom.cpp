@@ -13,7 +13,6 @@ using namespace phantom_detail;
 // "no trachea here" tests: each holds gas (bowel, sinuses) inside the body, none of it in the top sixth of the box,
 // and no air tube runs down from the top. Gas pockets have a soft-tissue wall (bowel) or a thin bony one (sinuses).
 namespace gas {
-constexpr double kTopFreeShare = 1.0 / 6;  // of the box's height, free of gas at the top
 constexpr double kBowelWall = 3, kSinusWall = 1.5;
 // Abdomen
 constexpr double kAbdomenSemiX = 102, kAbdomenSemiY = 80, kAbdomenFat = 15, kAbdomenWall = 25;
