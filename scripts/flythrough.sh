@@ -71,15 +71,11 @@ rm -rf "$out/frames" "$out/rays" "$out/mpr"
 
 "$here/scripts/frames-to-video.sh" "$out"
 t1=$(date +%s.%N)
-python3 - "$out/stats.json" "$out/airway.json" "$out/coverage.json" "$t0" "$t1" <<'PY'
-import json, sys
-s = json.load(open(sys.argv[1]))["summary"]
-a = json.load(open(sys.argv[2]))
-c = json.load(open(sys.argv[3]))
-print("flythrough: airway %.1f ml at threshold %g%s; %d frames, median %.1f ms a frame (render only), %.2f local rays "
-      "per pixel; %.1f %% of the wall within 20 mm seen; %.1f s in all" % (
-      a["volume_ml"], a["threshold"], "" if a["carina"] else " (no carina in the scan)", s["frames"],
-      s["time_ms"]["median"], s["local_rays_per_pixel"]["mean"], c["coverage_percent"],
-      float(sys.argv[5]) - float(sys.argv[4])))
-PY
+read -r ml threshold carina frames median rays < <(jq -r -s '.[0].summary as $s | .[1] |
+  "\(.volume_ml) \(.threshold) \(.carina != null) \($s.frames) \($s.time_ms.median) \($s.local_rays_per_pixel.mean)"' \
+  "$out/stats.json" "$out/airway.json")
+seen=$(jq -r .coverage_percent "$out/coverage.json")
+[[ $carina == true ]] && carina_note= || carina_note=" (no carina in the scan)"
+printf 'flythrough: airway %.1f ml at threshold %g%s; %d frames, median %.1f ms a frame (render only), %.2f local rays per pixel; %.1f %% of the wall within 20 mm seen; %.1f s in all\n' \
+  "$ml" "$threshold" "$carina_note" "$frames" "$median" "$rays" "$seen" "$(awk -v a="$t0" -v b="$t1" 'BEGIN { print b - a }')"
 echo "outputs in $out"
