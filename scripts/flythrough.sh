@@ -3,13 +3,15 @@
 # background objects, the octree, the render, a contact sheet and a video (ffmpeg).
 #
 #   scripts/flythrough.sh --ct SCAN [--segmentation SEG [--structures a,b,...] [--ml]] [--target-object NAME]
-#                         [--to carina|left|right|end|X,Y,Z] [--return] [--frames N] [--size WxH] [--output DIR]
+#                         [--to carina|left|right|end|X,Y,Z|target] [--return] [--frames N] [--size WxH] [--output DIR]
 #                         [--build DIR] [--threads T] [--samples 1|4|9|16|adaptive] [--mpr] [--demo]
 #
 # SCAN: a volume file (NIfTI, NRRD, MetaImage) or a DICOM series folder. SEG: the background objects from a
 # segmentation made elsewhere, with its names and colours, instead of the default objects (vesegment scene chooses
 # every object and level and says why in scene-report.json). --target-object: the lesion drawn even where others hide
-# it, with its distances in stats.json.
+# it, with its distances in stats.json. --to X,Y,Z (world LPS mm) or --to target: a route to that lesion, its last
+# frames turned to look at it, and route.json (branches passed, narrowest lumen, needle exit and reach, objects
+# within 5 mm of the needle).
 # --demo: the bundled chest-cta, 24 frames of 384x384 (what `make demo` runs). --samples: rays a pixel, for frames
 # meant to be watched (adaptive by default: the rotated grid's 4 only where a pixel's neighbourhood needs them;
 # verender --help). Outputs in --output (default

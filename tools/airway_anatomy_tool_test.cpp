@@ -1,45 +1,17 @@
 // `vesegment airway` on scans with gas but no airway, made by `vephantom` (an abdomen, a pelvis, a head): exit 1,
 // one line `no trachea found in SCAN: ...`, and nothing written. The chest phantom beside them gives its airway.
-#include <gtest/gtest.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
 #include <algorithm>
-#include <cstdlib>
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 #include <string>
+
+#include "tool_testing.h"
 
 namespace fs = std::filesystem;
 
 namespace {
 
-const std::string kTools = VE_TOOLS_DIR;
-
-class AirwayAnatomyTool : public ::testing::Test {
- protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("airway_anatomy_tool_test_" + std::to_string(::getpid()) + "_" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  std::string path(const std::string& name) const { return (dir_ / name).string(); }
-  int run(const std::string& command, std::string* err = nullptr) const {
-    const std::string e = path("stderr.txt");
-    const int status = std::system((command + " > /dev/null 2> " + e).c_str());
-    if (err) {
-      std::ifstream f(e);
-      std::stringstream s;
-      s << f.rdbuf();
-      *err = s.str();
-    }
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  }
-  fs::path dir_;
-};
+using ve_tool_testing::kTools;
+using AirwayAnatomyTool = ve_tool_testing::ToolTest;
 
 TEST_F(AirwayAnatomyTool, GasPhantomsGetExitOneOneLineAndNoOutput) {
   for (const std::string part : {"abdomen", "pelvis", "head"}) {

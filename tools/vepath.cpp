@@ -11,11 +11,114 @@
 #include "path/camera.h"
 #include "path/camera_path.h"
 #include "path/centerline.h"
+#include "path/route.h"
+#include "io/segmentation_io.h"
 #include "segment/airway.h"
 #include "tool_main.h"
 #include "io/volume_io.h"
 
 namespace {
+
+using json = nlohmann::json;
+
+json point_json(const ve::Vec3& p) { return json::array({p[0], p[1], p[2]}); }
+
+std::string mm_text(double mm) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.1f mm", mm);
+  return buf;
+}
+
+// The route report (lib/path/route.h): JSON for scripts, one line on stderr for the person at the terminal.
+void report_route(const ve::Route& r, const std::string& target_name, double scope_mm, const std::string& path) {
+  json branches = json::array(), near = json::array();
+  for (const ve::RouteBranch& b : r.branches) branches.push_back({{"id", b.id}, {"label", b.id + 1}, {"generation", b.generation}});
+  std::string names;
+  for (const ve::NeedleNeighbour& n : r.near_needle) {
+    near.push_back({{"label", n.label}, {"name", n.name}, {"distance_mm", n.distance_mm}, {"nearest", point_json(n.nearest)}});
+    names += (names.empty() ? "" : ", ") + (n.name.empty() ? "label " + std::to_string(n.label) : n.name) + " " +
+             mm_text(n.distance_mm);
+  }
+  const int deepest = r.branches.empty() ? 0 : r.branches.back().generation;
+  const std::string scope = r.stopped_by_scope ? ", stopped where the lumen narrows below the " + mm_text(scope_mm) + " scope" : "";
+  const std::string objects = r.near_needle.empty() ? "no object within " + mm_text(ve::kNeedleClearanceMm) + " of the needle"
+                                                    : "within " + mm_text(ve::kNeedleClearanceMm) + " of the needle: " + names;
+  std::fprintf(stderr,
+               "vepath: route to %s: %.1f mm through %zu branches to generation %d, narrowest lumen %.1f mm%s; the "
+               "needle %.1f mm from the wall to the lesion; %s\n",
+               target_name.c_str(), r.length_mm, r.branches.size(), deepest, r.narrowest_lumen_mm, scope.c_str(),
+               r.needle_reach_mm, objects.c_str());
+  if (path.empty()) return;
+  const json j = {{"coordinates", "world LPS mm"},
+                  {"target", target_name},
+                  {"lesion_centre", point_json(r.lesion)},
+                  {"nearest_airway_point", point_json(r.nearest_airway_point)},
+                  {"end", point_json(r.end)},
+                  {"scope_mm", scope_mm > 0 ? json(scope_mm) : json(nullptr)},
+                  {"stopped_by_scope", r.stopped_by_scope},
+                  {"branches", branches},
+                  {"deepest_generation", deepest},
+                  {"length_mm", r.length_mm},
+                  {"narrowest_lumen_mm", r.narrowest_lumen_mm},
+                  {"narrowest_at", point_json(r.narrowest_at)},
+                  {"view_direction", point_json(r.view_direction)},
+                  {"exit_point", point_json(r.exit_point)},
+                  {"lesion_entry", point_json(r.lesion_entry)},
+                  {"needle_reach_mm", r.needle_reach_mm},
+                  {"clearance_mm", ve::kNeedleClearanceMm},
+                  {"objects_near_needle", near}};
+  ve::write_file_atomically(path, j.dump(1) + "\n");
+}
+
+struct RouteRequest {
+  std::string to, coordinates, segmentation, target_object, report, ct;
+  double scope_mm = 0, smooth_mm = 0;
+};
+
+// A route to a lesion (--to X,Y,Z or --target-object): the keyframes, and the lesion the last frames turn to.
+std::vector<ve::Vec3> route_points(const std::string& file, const RouteRequest& q, ve::Vec3& lesion) {
+  const ve::Volume mask = ve::read_volume(file);
+  const ve::Grid& g = mask.grid();
+  const std::vector<uint8_t> lumen = ve::lumen_from_mask(mask);
+  ve::RouteTarget target;
+  std::optional<ve::Segmentation> flat;
+  std::string name = q.to;
+  if (!q.segmentation.empty()) {
+    flat = ve::flatten(ve::on_grid(ve::read_segmentation(q.segmentation), g, q.segmentation)).segmentation;
+    target.labels = &flat->layers.front();
+    for (const ve::Segment& s : flat->segments) {
+      target.objects.push_back({s.label, s.name});
+      if (s.name == q.target_object) target.target_label = s.label;
+    }
+    if (!q.target_object.empty() && target.target_label == 0)
+      throw ve::InputError(q.segmentation, "has no segment named \"" + q.target_object + "\"");
+    if (!q.target_object.empty()) name = q.target_object;
+  }
+  if (target.target_label == 0) {
+    const ve::Vec3 p = ve::parse_triple("--to", q.to);
+    target.point = q.coordinates == "index" ? g.index_to_world(p) : p;
+    // A point inside a segment (a click on the nodule) routes to that segment.
+    if (target.labels)
+      if (const auto v = ve::nearest_voxel(g, g.world_to_index(target.point)))
+        target.target_label = static_cast<uint32_t>(target.labels->value(*v));
+  }
+  std::optional<ve::Volume> ct;
+  if (!q.ct.empty()) {
+    ct = ve::read_volume(q.ct);
+    if (!ct->grid().same_geometry(g))
+      throw ve::InputError(q.ct, "is not on the airway's grid (" + g.describe() + ")");
+    target.ct = &*ct;
+    const auto [lo, hi] = ct->value_range();
+    target.hounsfield_offset = lo <= -500 ? 0.0 : ve::stored_hounsfield_offset(*ct, lo, hi);
+  }
+  ve::RouteOptions o;
+  o.scope_mm = q.scope_mm;
+  o.smooth_mm = q.smooth_mm;
+  const ve::Route r = ve::plan_route(lumen, g, target, o, file);
+  report_route(r, name, q.scope_mm, q.report);
+  lesion = r.lesion;
+  return r.keyframes;
+}
 
 // The centre line of an airway mask from the trachea's top to a landmark (carina, left or right main bronchus) or
 // to the lumen voxel nearest a point, as keyframes.
@@ -101,6 +204,24 @@ int main(int argc, char** argv) {
       ->excludes(lc);
   auto* from = app.add_option("--from", from_text, "Start of the centre line, X,Y,Z");
   auto* to = app.add_option("--to", to_text, "End of the centre line, X,Y,Z (with --airway also carina, left, right or end: the deepest branch end)");
+  RouteRequest route;
+  auto* seg = app.add_option("--segmentation", route.segmentation,
+                             "With --airway: the scene's objects (3D Slicer .seg.nrrd, TotalSegmentator folder, label "
+                             "map) on the airway's grid; the route report names those within 5 mm of the needle");
+  auto* tobj = app.add_option("--target-object", route.target_object,
+                              "With --airway and --segmentation: route to this segment (a lesion) instead of --to")
+                   ->needs(seg);
+  auto* scope = app.add_option("--scope-mm", route.scope_mm,
+                               "With a route to a lesion: the bronchoscope's diameter; the route stops where the lumen "
+                               "narrows below it")
+                    ->check(CLI::Range(0.0, 100.0))
+                    ->check(ve::finite_number());
+  auto* rct = app.add_option("--ct", route.ct,
+                             "With a route to a lesion: the scan (Hounsfield) the airway came from; the needle's exit, "
+                             "reach and clearances are placed on its edges, to a fraction of a voxel");
+  auto* rr = app.add_option("--route-report", route.report,
+                            "With a route to a lesion: JSON of the branches passed, length, narrowest lumen, exit "
+                            "point, needle reach and the objects near the needle");
   app.add_flag("--return", fly_back, "Fly back the same way, looking the other way (what the way out did not see)");
   auto* coords = app.add_option("--coordinates", coordinates,
                                 "Of --from and --to: world (LPS mm) or index (voxel i,j,k)")
@@ -126,6 +247,7 @@ int main(int argc, char** argv) {
   app.add_option("--output", output, "Camera path JSON (world coordinates)")->required();
   from->needs(to);
   from->excludes(aw);
+  for (CLI::Option* o : {seg, tobj, scope, rr, rct}) o->needs(aw);
   // A keyframe file names its own coordinate system and is followed as it is.
   kf->excludes(lm)->excludes(lc)->excludes(aw)->excludes(from)->excludes(coords)->excludes(sm);
   lm->excludes(lc)->excludes(aw);
@@ -134,7 +256,15 @@ int main(int argc, char** argv) {
   return ve::run_tool(app, argc, argv, [&] {
     const int modes = !keyframes.empty() + !lumen.empty() + !lumen_ct.empty() + !airway.empty();
     if (modes != 1) throw ve::UsageError("give one of --keyframes, --lumen, --lumen-from-ct or --airway");
-    if (!airway.empty() && to_text.empty()) throw ve::UsageError("--airway needs --to carina, left, right or X,Y,Z");
+    if (!airway.empty() && to_text.empty() && route.target_object.empty())
+      throw ve::UsageError("--airway needs --to carina, left, right, end or X,Y,Z, or --target-object");
+    const bool to_landmark = to_text == "carina" || to_text == "left" || to_text == "right" || to_text == "end";
+    const bool to_lesion = !airway.empty() && (!route.target_object.empty() || (!to_text.empty() && !to_landmark));
+    if (!airway.empty() && !to_lesion &&
+        (route.scope_mm > 0 || !route.report.empty() || !route.segmentation.empty() || !route.ct.empty()))
+      throw ve::UsageError("--scope-mm, --route-report, --segmentation and --ct are for a route to a lesion (--to "
+                           "X,Y,Z or --target-object)");
+    if (!route.target_object.empty() && !to_text.empty()) throw ve::UsageError("give --to or --target-object, not both");
     if (airway.empty() && !to_text.empty() && from_text.empty())
       throw ve::UsageError("a centre line needs --from and --to");
     if (keyframes.empty() && airway.empty() && from_text.empty())
@@ -145,13 +275,23 @@ int main(int argc, char** argv) {
     opt.look_ahead_mm = look_ahead;
     opt.fov_deg = fov;
     if (!up_text.empty()) opt.up = ve::parse_triple("--up", up_text);
-    ve::refuse_overwriting_inputs(output, {keyframes, lumen, lumen_ct, airway, volume_path});
+    ve::refuse_overwriting_inputs(output, {keyframes, lumen, lumen_ct, airway, volume_path, route.segmentation, route.ct});
+    if (!route.report.empty())
+      ve::refuse_overwriting_inputs(route.report,
+                                    {keyframes, lumen, lumen_ct, airway, volume_path, route.segmentation, route.ct, output});
+    std::optional<ve::Vec3> lesion;
 
     std::vector<ve::Vec3> points;
     if (!keyframes.empty()) {
       std::optional<ve::Grid> grid;
       if (!volume_path.empty()) grid = ve::read_volume(volume_path).grid();
       points = ve::read_keyframes(keyframes, grid ? &*grid : nullptr);
+    } else if (to_lesion) {
+      route.to = to_text;
+      route.coordinates = coordinates;
+      route.smooth_mm = smooth;
+      lesion.emplace();
+      points = route_points(airway, route, *lesion);
     } else if (!airway.empty()) {
       points = airway_points(airway, to_text, coordinates, smooth);
     } else {
@@ -172,7 +312,8 @@ int main(int argc, char** argv) {
     }
     const ve::CatmullRomSpline spline(points);
     if (!fly_back) {
-      const auto path = ve::make_camera_path(spline, opt);
+      auto path = ve::make_camera_path(spline, opt);
+      if (lesion) ve::turn_towards(path, *lesion);
       ve::write_camera_path(output, path);
       std::printf("vepath: %d frames over %.1f mm, %.3f mm apart, written to %s\n", frames, spline.length(),
                   spline.length() / (frames - 1), output.c_str());

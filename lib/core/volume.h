@@ -143,6 +143,20 @@ decltype(auto) visit_scalars(Volume& v, F&& f) {
   return f(v.data<double>());
 }
 
+// Calls f(w) for the linear index w of each of the up to 6 face neighbours of voxel v (a linear index) that lie on
+// a grid of `size`.
+template <class F>
+void for_each_neighbour_6(const std::array<int64_t, 3>& size, int64_t v, F&& f) {
+  const int64_t nx = size[0], ny = size[1], nz = size[2];
+  const int64_t x = v % nx, y = (v / nx) % ny, z = v / (nx * ny);
+  if (x > 0) f(v - 1);
+  if (x + 1 < nx) f(v + 1);
+  if (y > 0) f(v - nx);
+  if (y + 1 < ny) f(v + nx);
+  if (z > 0) f(v - nx * ny);
+  if (z + 1 < nz) f(v + nx * ny);
+}
+
 // Calls f(w) for the linear index w of each of the up to 26 neighbours of voxel v (a linear index) that lie on a
 // grid of `size`: the cell-corner neighbourhood, in which a surface's cells touch.
 template <class F>

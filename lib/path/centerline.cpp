@@ -435,7 +435,8 @@ Centerline lumen_centerline_via(const std::vector<uint8_t>& lumen, const Grid& g
   out.min_wall_mm = std::numeric_limits<double>::infinity();
   for (int64_t v : voxels) {
     out.voxel_path.push_back(box.index_to_world(voxel_index(box, v)));
-    out.min_wall_mm = std::min(out.min_wall_mm, std::sqrt(static_cast<double>(dist2[static_cast<std::size_t>(v)])));
+    out.voxel_wall_mm.push_back(std::sqrt(static_cast<double>(dist2[static_cast<std::size_t>(v)])));
+    out.min_wall_mm = std::min(out.min_wall_mm, out.voxel_wall_mm.back());
   }
   // The user's points replace the centres of their own voxels, so the path starts and ends exactly there.
   std::vector<Vec3> line = out.voxel_path;

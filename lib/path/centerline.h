@@ -44,6 +44,7 @@ struct Centerline {
   // World: the voxel path smoothed, moved to the centroids of the lumen's cross-sections (sub-voxel, where the voxel
   // path is off by up to half a voxel an axis) and smoothed again; from the exact start point to the exact end point.
   std::vector<Vec3> keyframes;
+  std::vector<double> voxel_wall_mm;  // per voxel of voxel_path: the distance to the nearest voxel outside the lumen
   double min_wall_mm = 0;        // the smallest distance to the wall along the voxel path
   int64_t lumen_voxels = 0;
 };

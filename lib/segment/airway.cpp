@@ -14,6 +14,7 @@
 #include "segment/gradient.h"
 
 #include "segment/airway_anatomy.h"
+#include "segment/airway_extension.h"
 #include "segment/airway_waves.h"
 #include "segment/trachea_finder.h"
 
@@ -316,14 +317,23 @@ AirwaySegmentation segment_airway(const Volume& ct, const AirwayOptions& options
     visit_scalars(ct, sweep);
   if (!chosen || chosen->kept == 0)
     throw InputError("", "no trachea found in " + file + ": the air at the trachea's place does not grow into a tube");
-  // The sweep's scratch (4 bytes a voxel each) goes before airway_tree() takes its own.
-  std::vector<int32_t>().swap(order_of);
   std::vector<float>().swap(field);
   out.threshold = chosen_threshold;
   out.leak_stopped = out.leak_stopped || chosen->leaks > 0;
   out.lumen = huge_vector<uint8_t>(static_cast<std::size_t>(g.voxel_count()));
   for (std::size_t i = 0; i < chosen->voxels.size(); ++i)
     if (chosen->branch[i] >= 0) out.lumen[static_cast<std::size_t>(chosen->voxels[i])] = 1;
+  if (options.extend_ends && out.hounsfield) {
+    std::vector<double> local;
+    for (double t = kExtensionFirstHounsfield; t <= kExtensionLastHounsfield + 1e-9; t += kExtensionStepHounsfield)
+      local.push_back(t + hu);
+    const ExtensionResult ext = extend_branch_ends(ct, *chosen, local, out.hounsfield, options, out.lumen, order_of);
+    out.extension_voxels = ext.added_voxels;
+    out.ends_tried = ext.ends_tried;
+    out.ends_extended = ext.ends_extended;
+  }
+  // The sweep's scratch (4 bytes a voxel) goes before airway_tree() takes its own.
+  std::vector<int32_t>().swap(order_of);
   close_holes(out.lumen, g, f, 20.0);
   out.voxels = std::count(out.lumen.begin(), out.lumen.end(), uint8_t{1});
   out.volume_ml = static_cast<double>(out.voxels) * g.spacing[0] * g.spacing[1] * g.spacing[2] / 1000.0;
@@ -335,10 +345,9 @@ AirwaySegmentation segment_airway(const Volume& ct, const AirwayOptions& options
   return out;
 }
 
-AirwayTree airway_tree(const std::vector<uint8_t>& lumen, const Grid& g, const std::string& file) {
+std::vector<int64_t> airway_internal::lumen_top_seed(const std::vector<uint8_t>& lumen, const Grid& g) {
   const AxialFrame f = axial_frame(g);
   const int64_t nu = g.size[static_cast<std::size_t>(f.u)], nv = g.size[static_cast<std::size_t>(f.v)];
-  // The topmost axial slice holding lumen; its largest piece is the trachea's top.
   std::vector<uint8_t> inside(static_cast<std::size_t>(nu * nv));
   std::vector<int32_t> labels;
   DisjointSets sets;
@@ -360,12 +369,19 @@ AirwayTree airway_tree(const std::vector<uint8_t>& lumen, const Grid& g, const s
     for (int64_t v = 0; v < nv; ++v)
       for (int64_t u = 0; u < nu; ++u)
         if (labels[static_cast<std::size_t>(v * nu + u)] == big->root) seed.push_back(linear(g, f, u, v, k));
-    std::vector<int32_t> order_of = huge_vector<int32_t>(static_cast<std::size_t>(g.voxel_count()), -1);
-    const Growth gr = grow_tree(g, seed, [&](int64_t v) { return lumen[static_cast<std::size_t>(v)] != 0; }, AirwayOptions{},
-                                false, order_of);
-    return landmarks(g, gr, [&](int64_t v) { return lumen[static_cast<std::size_t>(v)] != 0; });
+    return seed;
   }
-  throw InputError(file, "the airway mask is empty");
+  return {};
+}
+
+AirwayTree airway_tree(const std::vector<uint8_t>& lumen, const Grid& g, const std::string& file) {
+  // The topmost axial slice holding lumen; its largest piece is the trachea's top.
+  const std::vector<int64_t> seed = lumen_top_seed(lumen, g);
+  if (seed.empty()) throw InputError(file, "the airway mask is empty");
+  std::vector<int32_t> order_of = huge_vector<int32_t>(static_cast<std::size_t>(g.voxel_count()), -1);
+  const Growth gr = grow_tree(g, seed, [&](int64_t v) { return lumen[static_cast<std::size_t>(v)] != 0; }, AirwayOptions{},
+                              false, order_of);
+  return landmarks(g, gr, [&](int64_t v) { return lumen[static_cast<std::size_t>(v)] != 0; });
 }
 
 }  // namespace ve

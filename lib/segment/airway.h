@@ -24,6 +24,14 @@ struct AirwayOptions {
   // The sweep stops at the first threshold where more branches leak than at the one before, or where the volume
   // grows by more than this factor in one step (a leak the fronts did not catch): the threshold before it is used.
   double explosion_factor = 2.0;
+  // A piece of a front narrower than a disc of this diameter (mm) is no branch of its own, while the tree is grown
+  // (noise cuts fronts into small pieces); the branches of a finished lumen are told apart down to
+  // kMinLabelledBranchDiameterMm (airway_branches.h).
+  double min_branch_diameter_mm = 3.0;
+  // The tree continued past the global threshold's ends, branch by branch at thresholds of their own
+  // (airway_extension.h; Hounsfield scans only); false: the global threshold alone (EXACT'09's single-threshold
+  // baseline).
+  bool extend_ends = true;
   // Threads for the per-slice and smoothing work (the result is the same for any count).
   int threads = 1;
 };
@@ -55,6 +63,9 @@ struct AirwaySegmentation {
   double volume_ml = 0;
   AirwayTree tree;
   std::vector<AirwayStep> sweep;
+  // The growth past the global threshold's ends: voxels added, ends tried and continued.
+  int64_t extension_voxels = 0;
+  int ends_tried = 0, ends_extended = 0;
   std::vector<std::string> warnings;
 };
 

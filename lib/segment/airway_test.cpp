@@ -158,10 +158,11 @@ TEST(AirwayChestCta, TracheaCarinaAndMainBronchiMatchTheMeasuredLandmarks) {
     EXPECT_GE(n, 70) << "slice " << k;
     EXPECT_LE(n, 140) << "slice " << k;
   }
-  // The whole airway, measured on 2026-12-24: 26.6 ml (7895 voxels), 15.2 ml of it the trachea down to the carina
-  // and 5.6 and 5.8 ml the trees of the two main bronchi. Within 10 %: losing a main bronchus's tree takes 21 %, and
-  // a leak into a lung adds hundreds of ml.
-  EXPECT_NEAR(r.volume_ml, 26.6, 0.1 * 26.6);
+  // The whole airway, measured on 2026-12-24: 30.8 ml (9133 voxels), of which the growth on from the branch ends
+  // (airway_extension.h) added 4.2 ml; the single global threshold gave 26.6 ml (7895 voxels), 15.2 ml of it the
+  // trachea down to the carina and 5.6 and 5.8 ml the trees of the two main bronchi. Within 10 %: losing a main
+  // bronchus's tree takes 18 %, and a leak into a lung adds hundreds of ml.
+  EXPECT_NEAR(r.volume_ml, 30.8, 0.1 * 30.8);
 }
 
 // CT numbers stored without their rescale (uint16, HU + 1024, below -1024 clamped to 0), as a converter that drops

@@ -33,21 +33,30 @@ struct Growth {
   bool exploded = false;
 };
 
+// The trachea's top of a lumen mask that is already an airway: the largest piece of its topmost axial slice
+// holding lumen (empty for an empty mask).
+std::vector<int64_t> lumen_top_seed(const std::vector<uint8_t>& lumen, const Grid& g);
+
 // Grows from `seed` through voxels where `air(linear)` holds, wave by wave (6-connected), splitting branches where
 // the front falls apart (26-connected pieces) and stopping a branch whose front widens suddenly: its voxels of the
 // last few waves are given back. `order_of` (one int32 a voxel, all -1) is scratch the
 // caller keeps across calls, restored to -1 before returning: a voxel given back stays visited until then, so no
 // other branch grows into the leak again.
+// `max_voxels` (0: a third of the scan, which no airway fills) bounds the growth: past it the growth stops as
+// exploded. `root_history`, the front sizes of the branch the seed front ends (a growth continued from a branch's
+// end), holds the root to that branch's width from its first wave.
 template <class Air>
 Growth grow_tree(const Grid& g, const std::vector<int64_t>& seed, Air&& air, const AirwayOptions& o, bool leak_control,
-                 std::vector<int32_t>& order_of) {
+                 std::vector<int32_t>& order_of, int64_t max_voxels = 0,
+                 const std::vector<int64_t>* root_history = nullptr) {
   Growth gr;
   const int64_t nx = g.size[0], ny = g.size[1], nz = g.size[2];
-  const int64_t limit = std::max<int64_t>(1000, g.voxel_count() / 3);  // an airway never fills a third of a scan
+  const int64_t limit = max_voxels > 0 ? max_voxels : std::max<int64_t>(1000, g.voxel_count() / 3);
   const double voxel_face = std::cbrt(g.spacing[0] * g.spacing[1] * g.spacing[2]);
   const double front_limit = o.max_front_mm2 / (voxel_face * voxel_face);
-  // A piece of front smaller than a 3 mm disc is no branch of its own.
-  const int64_t min_branch_voxels = std::max<int64_t>(2, std::llround(kPi * 1.5 * 1.5 / (voxel_face * voxel_face)));
+  // A piece of front smaller than a disc of the least branch diameter is no branch of its own.
+  const double min_radius = 0.5 * o.min_branch_diameter_mm;
+  const int64_t min_branch_voxels = std::max<int64_t>(2, std::llround(kPi * min_radius * min_radius / (voxel_face * voxel_face)));
   auto push = [&](int64_t v, int32_t w, int32_t b) {
     order_of[static_cast<std::size_t>(v)] = static_cast<int32_t>(gr.voxels.size());
     gr.voxels.push_back(v);
@@ -55,6 +64,7 @@ Growth grow_tree(const Grid& g, const std::vector<int64_t>& seed, Air&& air, con
     gr.branch.push_back(b);
   };
   gr.branches.push_back({});
+  if (root_history) gr.branches[0].sizes = *root_history;
   for (int64_t v : seed)
     if (order_of[static_cast<std::size_t>(v)] < 0 && air(v)) push(v, 0, 0);
   std::size_t fb = 0, fe = gr.voxels.size();

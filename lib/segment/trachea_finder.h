@@ -64,6 +64,19 @@ class TracheaFinder {
     });
   }
 
+  // A lumen holds its own centre; a ring does not: on a display-windowed scan the fat round the trachea is as dark
+  // as its air, and the ring of fat outside its wall is as round and as wide as a trachea. A pixel of the 3 x 3
+  // round the centroid is enough, so that noise at the centre does not refuse a lumen.
+  bool holds_its_centre(const SliceComponent& c, const Candidate& k, const std::vector<int32_t>& labels) const {
+    const int64_t u = std::llround(k.cu), v = std::llround(k.cv);
+    for (int64_t dv = -1; dv <= 1; ++dv)
+      for (int64_t du = -1; du <= 1; ++du) {
+        const int64_t uu = u + du, vv = v + dv;
+        if (uu >= 0 && vv >= 0 && uu < nu_ && vv < nv_ && labels[static_cast<std::size_t>(vv * nu_ + uu)] == c.root) return true;
+      }
+    return false;
+  }
+
   std::vector<Candidate> candidates_of(int64_t s, std::vector<uint8_t>& inside, std::vector<int32_t>& labels,
                                        DisjointSets& sets) const {
     air_slice(s, inside);
@@ -95,6 +108,7 @@ class TracheaFinder {
       k.cu = c.su / static_cast<double>(c.pixels);
       k.cv = c.sv / static_cast<double>(c.pixels);
       if (std::abs((lr_is_u_ ? k.cu : k.cv) - mid) > 0.2 * width) continue;
+      if (!holds_its_centre(c, k, labels)) continue;
       // In front of the spine: the trachea lies in the front two thirds of the body, paraspinal fat (air-dark on a
       // windowed scan) behind it.
       const double from_front = ((lr_is_u_ ? k.cv : k.cu) - static_cast<double>(front)) / depth;
