@@ -18,13 +18,14 @@
 
 #include "io/volume_io.h"
 #include "path/camera.h"
+#include "tool_testing.h"
 
 namespace fs = std::filesystem;
 using ve::Vec3;
 
 namespace {
 
-const std::string kTools = VE_TOOLS_DIR;
+using ve_tool_testing::kTools;
 const std::string kCt = std::string(VE_TESTDATA_DIR) + "/chest-cta/ct.nii.gz";
 // Measured on chest-cta's axial slices (lib/segment/airway_test.cpp): the trachea parts into two at index
 // (44, 74, 119.5).
@@ -47,31 +48,8 @@ double to_polyline(const Vec3& p, const std::vector<ve::CameraFrame>& eyes, bool
   return best;
 }
 
-class AirwayPath : public ::testing::Test {
+class AirwayPath : public ve_tool_testing::ToolTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("airway_path_test_" + std::to_string(::getpid()) + "_" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    if (!std::getenv("VE_KEEP")) fs::remove_all(dir_);
-  }
-  std::string path(const std::string& name) const { return (dir_ / name).string(); }
-
-  int run(const std::string& command, std::string* err = nullptr) const {
-    const std::string e = path("stderr.txt");
-    const int status = std::system((command + " > /dev/null 2> " + e).c_str());
-    if (err) {
-      std::ifstream f(e);
-      std::stringstream s;
-      s << f.rdbuf();
-      *err = s.str();
-    }
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  }
-
   // The airway of `scan` and the path to `to`; the mask is read back for the lumen checks.
   std::vector<ve::CameraFrame> fly(const std::string& scan, const std::string& to, const std::string& tag,
                                    const std::string& extra = "") {
@@ -94,7 +72,6 @@ class AirwayPath : public ::testing::Test {
     return mask_.value(std::llround(i[0]), std::llround(i[1]), std::llround(i[2])) != 0;
   }
 
-  fs::path dir_;
   ve::Volume mask_;
 };
 

@@ -1,4 +1,5 @@
-// The end-to-end tests' fixture: a temporary folder of the test's own (named by process and test, removed after),
+// The end-to-end tests' fixture: a temporary folder of the test's own (named by suite, process and test, removed
+// after),
 // and running a tool's command line there with its exit code and standard error.
 #pragma once
 #include <gtest/gtest.h>
@@ -31,7 +32,10 @@ class ToolTest : public ::testing::Test {
     std::filesystem::remove_all(dir_);
     std::filesystem::create_directories(dir_);
   }
-  void TearDown() override { std::filesystem::remove_all(dir_); }
+  // VE_KEEP set in the environment keeps the folder, to look at what a failing test wrote.
+  void TearDown() override {
+    if (!std::getenv("VE_KEEP")) std::filesystem::remove_all(dir_);
+  }
   std::string path(const std::string& name) const { return (dir_ / name).string(); }
   // The command's exit code (-1 when it did not exit), its standard output thrown away, its standard error in *err.
   int run(const std::string& command, std::string* err = nullptr) const {

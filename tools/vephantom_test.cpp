@@ -1,6 +1,8 @@
 // vephantom end to end: the binary writes the phantom's scan, lumen, Slicer segmentation and truth, which read back
 // as the library makes them; gas phantoms write a scan alone; bad command lines exit 2.
 #include <gtest/gtest.h>
+
+#include "tool_testing.h"
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -25,31 +27,13 @@ struct Outcome {
   std::string err;
 };
 
-class Vephantom : public ::testing::Test {
+class Vephantom : public ve_tool_testing::ToolTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("vephantom_test_" + std::to_string(::getpid()) + "_" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
-  std::string path(const std::string& name) const { return (dir_ / name).string(); }
-
   Outcome run(const std::string& args) const {
-    const std::string err = path("stderr.txt");
-    const int status = std::system((kTool + " " + args + " > /dev/null 2> " + err).c_str());
     Outcome r;
-    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    std::ifstream f(err);
-    std::stringstream s;
-    s << f.rdbuf();
-    r.err = s.str();
+    r.code = ToolTest::run(kTool + " " + args, &r.err);
     return r;
   }
-
-  fs::path dir_;
 };
 
 bool same_voxels(const ve::Volume& a, const ve::Volume& b) {

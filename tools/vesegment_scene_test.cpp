@@ -16,6 +16,7 @@
 #include "core/vec3_ops.h"
 #include "io/image_io.h"
 #include "io/volume_io.h"
+#include "tool_testing.h"
 #include "path/camera.h"
 #include "scene/scene_testing.h"
 
@@ -26,27 +27,11 @@ namespace {
 const std::string kBin = std::string(VE_TOOLS_DIR);
 const std::string kData = std::string(VE_TESTDATA_DIR);
 
-class VesegmentScene : public ::testing::Test {
+class VesegmentScene : public ve_tool_testing::ToolTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("vesegment_scene_test_" + std::to_string(::getpid()) + "_" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  std::string path(const std::string& name) const { return (dir_ / name).string(); }
   // Runs a tool of build/bin; returns its exit code, with stderr in `err`.
   int run(const std::string& tool, const std::string& args, std::string* err = nullptr) const {
-    const std::string e = path("stderr.txt");
-    const int status = std::system((kBin + "/" + tool + " " + args + " > /dev/null 2> " + e).c_str());
-    if (err) {
-      std::ifstream f(e);
-      std::stringstream s;
-      s << f.rdbuf();
-      *err = s.str();
-    }
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    return ToolTest::run(kBin + "/" + tool + " " + args, err);
   }
   static nlohmann::json json_of(const std::string& p) {
     std::ifstream f(p);
@@ -66,7 +51,6 @@ class VesegmentScene : public ::testing::Test {
                                   "/depth_%04d.exr --stats " + d + "/stats.json", &err), 0) << err;
     return json_of(d + "/stats.json");
   }
-  fs::path dir_;
 };
 
 using ve::scene_testing::blend;
