@@ -6,6 +6,7 @@
 #include <map>
 
 #include "core/error.h"
+#include "core/huge_pages.h"
 #include "core/vec3_ops.h"
 #include "path/centerline.h"
 #include "segment/airway.h"
@@ -282,8 +283,10 @@ double path_length(const std::vector<Vec3>& p) {
 
 Route plan_route(const std::vector<uint8_t>& lumen, const Grid& g, const RouteTarget& target, const RouteOptions& options,
                  const std::string& file) {
-  const AirwayBranches tree = airway_branches(lumen, g, file);
-  const AirwayTree landmarks = airway_tree(lumen, g, file);
+  std::vector<int32_t> order_scratch = huge_vector<int32_t>(static_cast<std::size_t>(g.voxel_count()), -1);
+  const AirwayBranches tree = airway_branches(lumen, g, file, &order_scratch);
+  const AirwayTree landmarks = airway_tree(lumen, g, file, &order_scratch);
+  std::vector<int32_t>().swap(order_scratch);
   const Lesion lesion = lesion_of(g, target, file);
   Route r;
   r.lesion = lesion.centre;

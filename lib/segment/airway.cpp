@@ -332,12 +332,12 @@ AirwaySegmentation segment_airway(const Volume& ct, const AirwayOptions& options
     out.ends_tried = ext.ends_tried;
     out.ends_extended = ext.ends_extended;
   }
-  // The sweep's scratch (4 bytes a voxel) goes before airway_tree() takes its own.
-  std::vector<int32_t>().swap(order_of);
   close_holes(out.lumen, g, f, 20.0);
   out.voxels = std::count(out.lumen.begin(), out.lumen.end(), uint8_t{1});
   out.volume_ml = static_cast<double>(out.voxels) * g.spacing[0] * g.spacing[1] * g.spacing[2] / 1000.0;
-  out.tree = airway_tree(out.lumen, g, file);
+  // The sweep's scratch (4 bytes a voxel, all -1 again) serves the landmarks' and the branches' growths too.
+  out.tree = airway_tree(out.lumen, g, file, &order_of);
+  if (options.branches) out.branches = airway_branches(out.lumen, g, file, &order_of);
   if (anatomy) check_the_tree_branches(out, *anatomy, file);
   if (!out.tree.carina)
     out.warnings.push_back("no carina: the trachea does not split within the scan (cut above the carina?); the "
@@ -374,13 +374,15 @@ std::vector<int64_t> airway_internal::lumen_top_seed(const std::vector<uint8_t>&
   return {};
 }
 
-AirwayTree airway_tree(const std::vector<uint8_t>& lumen, const Grid& g, const std::string& file) {
+AirwayTree airway_tree(const std::vector<uint8_t>& lumen, const Grid& g, const std::string& file,
+                       std::vector<int32_t>* order_scratch) {
   // The topmost axial slice holding lumen; its largest piece is the trachea's top.
   const std::vector<int64_t> seed = lumen_top_seed(lumen, g);
   if (seed.empty()) throw InputError(file, "the airway mask is empty");
-  std::vector<int32_t> order_of = huge_vector<int32_t>(static_cast<std::size_t>(g.voxel_count()), -1);
+  std::vector<int32_t> own;
+  if (!order_scratch) own = huge_vector<int32_t>(static_cast<std::size_t>(g.voxel_count()), -1);
   const Growth gr = grow_tree(g, seed, [&](int64_t v) { return lumen[static_cast<std::size_t>(v)] != 0; }, AirwayOptions{},
-                              false, order_of);
+                              false, order_scratch ? *order_scratch : own);
   return landmarks(g, gr, [&](int64_t v) { return lumen[static_cast<std::size_t>(v)] != 0; });
 }
 

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "core/volume.h"
+#include "segment/airway_branches.h"
 
 namespace ve {
 
@@ -32,6 +33,8 @@ struct AirwayOptions {
   // (airway_extension.h; Hounsfield scans only); false: the global threshold alone (EXACT'09's single-threshold
   // baseline).
   bool extend_ends = true;
+  // Also label the branches (AirwaySegmentation::branches), on the scratch the growth already holds.
+  bool branches = false;
   // Threads for the per-slice and smoothing work (the result is the same for any count).
   int threads = 1;
 };
@@ -66,6 +69,7 @@ struct AirwaySegmentation {
   // The growth past the global threshold's ends: voxels added, ends tried and continued.
   int64_t extension_voxels = 0;
   int ends_tried = 0, ends_extended = 0;
+  std::optional<AirwayBranches> branches;  // with AirwayOptions::branches
   std::vector<std::string> warnings;
 };
 
@@ -85,6 +89,9 @@ AirwaySegmentation segment_airway(const Volume& ct, const AirwayOptions& options
 // The landmarks of a lumen mask that is already an airway (from segment_airway or elsewhere): its topmost axial
 // cross-section is taken as the trachea, and the branches are followed from there. Throws InputError(file, ...)
 // for an empty mask.
-AirwayTree airway_tree(const std::vector<uint8_t>& lumen, const Grid& grid, const std::string& file);
+// `order_scratch`: one int32 a voxel, all -1, kept by the caller across calls (restored before returning); null:
+// allocated here.
+AirwayTree airway_tree(const std::vector<uint8_t>& lumen, const Grid& grid, const std::string& file,
+                       std::vector<int32_t>* order_scratch = nullptr);
 
 }  // namespace ve

@@ -110,15 +110,18 @@ int resolve(const std::vector<Node>& nodes, int b) {
 
 }  // namespace
 
-AirwayBranches airway_branches(const std::vector<uint8_t>& lumen, const Grid& g, const std::string& file) {
+AirwayBranches airway_branches(const std::vector<uint8_t>& lumen, const Grid& g, const std::string& file,
+                               std::vector<int32_t>* order_scratch) {
   const std::vector<int64_t> seed = lumen_top_seed(lumen, g);
   if (seed.empty()) throw InputError(file, "the airway mask is empty");
   AirwayOptions options;
   options.min_branch_diameter_mm = kMinLabelledBranchDiameterMm;
   Growth gr;
   {
-    std::vector<int32_t> order_of = huge_vector<int32_t>(static_cast<std::size_t>(g.voxel_count()), -1);
-    gr = grow_tree(g, seed, [&](int64_t v) { return lumen[static_cast<std::size_t>(v)] != 0; }, options, false, order_of);
+    std::vector<int32_t> own;
+    if (!order_scratch) own = huge_vector<int32_t>(static_cast<std::size_t>(g.voxel_count()), -1);
+    gr = grow_tree(g, seed, [&](int64_t v) { return lumen[static_cast<std::size_t>(v)] != 0; }, options, false,
+                   order_scratch ? *order_scratch : own);
   }
   std::vector<Node> nodes = nodes_of(g, gr);
   prune(g, nodes);

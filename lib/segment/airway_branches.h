@@ -38,7 +38,9 @@ struct AirwayBranches {
 };
 
 // Throws InputError(file, ...) for an empty lumen.
-AirwayBranches airway_branches(const std::vector<uint8_t>& lumen, const Grid& grid, const std::string& file);
+// `order_scratch` as airway_tree's.
+AirwayBranches airway_branches(const std::vector<uint8_t>& lumen, const Grid& grid, const std::string& file,
+                               std::vector<int32_t>* order_scratch = nullptr);
 
 // The tree seen from the front (world -y, LPS; the patient's right on the image's left, superior up), one pixel a
 // millimetre of the smallest spacing, each branch in its generation's colour (kGenerationColours, the last one for

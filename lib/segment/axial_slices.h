@@ -76,45 +76,69 @@ struct SliceComponent {
   bool touches_border = false;
 };
 
+// Labelled run by run along the rows (a run of a row joins the runs of the row before that it overlaps), so that
+// the union-find works on runs, not pixels. A component's root is its first pixel in row order, its components in
+// the order their first pixels come.
 inline std::vector<SliceComponent> label_slice(const std::vector<uint8_t>& inside, int64_t nu, int64_t nv,
                                         std::vector<int32_t>& labels, DisjointSets& sets) {
   const std::size_t n = inside.size();
-  sets.reset(n);
   labels.assign(n, -1);
-  for (int64_t v = 0; v < nv; ++v)
-    for (int64_t u = 0; u < nu; ++u) {
-      const std::size_t p = static_cast<std::size_t>(v * nu + u);
-      if (!inside[p]) continue;
-      labels[p] = static_cast<int32_t>(p);
-      if (u > 0 && inside[p - 1]) sets.unite(static_cast<int32_t>(p), static_cast<int32_t>(p - 1));
-      if (v > 0 && inside[p - static_cast<std::size_t>(nu)])
-        sets.unite(static_cast<int32_t>(p), static_cast<int32_t>(p - static_cast<std::size_t>(nu)));
-    }
-  std::vector<SliceComponent> comps;
-  std::vector<int32_t> index_of(n, -1);
-  for (int64_t v = 0; v < nv; ++v)
-    for (int64_t u = 0; u < nu; ++u) {
-      const std::size_t p = static_cast<std::size_t>(v * nu + u);
-      if (labels[p] < 0) continue;
-      const int32_t r = sets.find(static_cast<int32_t>(p));
-      labels[p] = r;
-      int32_t& ci = index_of[static_cast<std::size_t>(r)];
-      if (ci < 0) {
-        ci = static_cast<int32_t>(comps.size());
-        SliceComponent c;
-        c.root = r;
-        c.u0 = c.u1 = u;
-        c.v0 = c.v1 = v;
-        comps.push_back(c);
+  struct Run {
+    int64_t v, u0, u1;  // u1 inclusive
+  };
+  std::vector<Run> runs;
+  std::vector<std::size_t> row_start(static_cast<std::size_t>(nv) + 1, 0);
+  for (int64_t v = 0; v < nv; ++v) {
+    row_start[static_cast<std::size_t>(v)] = runs.size();
+    const uint8_t* row = inside.data() + v * nu;
+    for (int64_t u = 0; u < nu;) {
+      if (!row[u]) {
+        ++u;
+        continue;
       }
-      SliceComponent& c = comps[static_cast<std::size_t>(ci)];
-      ++c.pixels;
-      c.su += static_cast<double>(u);
-      c.sv += static_cast<double>(v);
-      c.u0 = std::min(c.u0, u), c.u1 = std::max(c.u1, u);
-      c.v0 = std::min(c.v0, v), c.v1 = std::max(c.v1, v);
-      if (u == 0 || v == 0 || u == nu - 1 || v == nv - 1) c.touches_border = true;
+      const int64_t u0 = u;
+      while (u < nu && row[u]) ++u;
+      runs.push_back({v, u0, u - 1});
     }
+  }
+  row_start[static_cast<std::size_t>(nv)] = runs.size();
+  sets.reset(runs.size());
+  for (int64_t v = 1; v < nv; ++v) {
+    std::size_t a = row_start[static_cast<std::size_t>(v - 1)], b = row_start[static_cast<std::size_t>(v)];
+    const std::size_t a_end = b, b_end = row_start[static_cast<std::size_t>(v) + 1];
+    while (a < a_end && b < b_end) {
+      if (runs[a].u0 <= runs[b].u1 && runs[b].u0 <= runs[a].u1) sets.unite(static_cast<int32_t>(a), static_cast<int32_t>(b));
+      // Move on from the run that ends first; on a tie both are done.
+      if (runs[a].u1 < runs[b].u1) ++a;
+      else if (runs[b].u1 < runs[a].u1) ++b;
+      else ++a, ++b;
+    }
+  }
+  std::vector<SliceComponent> comps;
+  std::vector<int32_t> index_of(runs.size(), -1);
+  for (std::size_t r = 0; r < runs.size(); ++r) {
+    const Run& run = runs[r];
+    const auto root_run = static_cast<std::size_t>(sets.find(static_cast<int32_t>(r)));
+    const auto root = static_cast<int32_t>(runs[root_run].v * nu + runs[root_run].u0);
+    int32_t& ci = index_of[root_run];
+    if (ci < 0) {
+      ci = static_cast<int32_t>(comps.size());
+      SliceComponent c;
+      c.root = root;
+      c.u0 = run.u0, c.u1 = run.u1;
+      c.v0 = c.v1 = run.v;
+      comps.push_back(c);
+    }
+    SliceComponent& c = comps[static_cast<std::size_t>(ci)];
+    const int64_t len = run.u1 - run.u0 + 1;
+    c.pixels += len;
+    c.su += static_cast<double>(len * (run.u0 + run.u1) / 2);  // len * (u0 + u1) is even
+    c.sv += static_cast<double>(len * run.v);
+    c.u0 = std::min(c.u0, run.u0), c.u1 = std::max(c.u1, run.u1);
+    c.v0 = std::min(c.v0, run.v), c.v1 = std::max(c.v1, run.v);
+    if (run.v == 0 || run.v == nv - 1 || run.u0 == 0 || run.u1 == nu - 1) c.touches_border = true;
+    std::fill(labels.begin() + run.v * nu + run.u0, labels.begin() + run.v * nu + run.u1 + 1, root);
+  }
   return comps;
 }
 

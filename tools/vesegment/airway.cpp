@@ -23,14 +23,14 @@ void run_airway(const AirwayArgs& a) {
   check_outputs({a.output, a.report, a.branch_labels, a.tree_image}, {a.input});
   ve::AirwayOptions o;
   o.extend_ends = !a.single_threshold;
+  o.branches = !a.report.empty() || !a.branch_labels.empty() || !a.tree_image.empty();
   o.threads = ve::resolve_threads(a.threads);
   std::optional<ve::Vec3> seed;
   if (!a.seed.empty()) {
     const auto v = parse_triple(a.seed, "--seed");
     seed = ve::Vec3{v[0], v[1], v[2]};
   }
-  const bool branches_wanted = !a.report.empty() || !a.branch_labels.empty() || !a.tree_image.empty();
-  Phases ph("vesegment airway", branches_wanted ? 4 : 3);
+  Phases ph("vesegment airway", o.branches ? 4 : 3);
   const ve::Volume ct = ve::read_volume(a.input);
   if (seed) o.seed_index = a.coordinates == "index" ? *seed : ct.grid().world_to_index(*seed);
   ph.next();
@@ -41,8 +41,8 @@ void run_airway(const AirwayArgs& a) {
   ve::write_volume(labels, a.output);
   ph.next();
   json branches = json::array();
-  if (branches_wanted) {
-    const ve::AirwayBranches tree = ve::airway_branches(r.lumen, ct.grid(), a.input);
+  if (r.branches) {
+    const ve::AirwayBranches& tree = *r.branches;
     if (!a.branch_labels.empty()) ve::write_volume(ve::branch_label_volume(tree, ct.grid()), a.branch_labels);
     if (!a.tree_image.empty()) {
       const ve::TreeImage im = ve::generation_image(tree, ct.grid());
