@@ -150,5 +150,31 @@ TEST(AirwayBranches, MatchThePhantomsTree) {
   }
 }
 
+// On a display-windowed scan the fat round the trachea is as dark as its air, and the ring of fat outside its wall
+// is as round and as wide as a trachea: before the candidates had to hold their own centre (trachea_finder.h), the
+// windowed phantom's airway was that ring, with none of the trachea's lumen in it. Its tree beyond the trachea is out
+// of reach there (airway_extension.h), but the trachea is the trachea.
+TEST(AirwayWindowed, IsTheTracheaNotTheRingOfFatRoundIt) {
+  const ChestPhantom p = phantom(6, ChestPhantomOptions::Storage::DisplayWindowed, 30);
+  AirwayOptions o;
+  o.threads = 2;
+  const AirwaySegmentation seg = segment_airway(p.ct, o, "windowed phantom");
+  EXPECT_FALSE(seg.hounsfield);
+  const PhantomBranch& trachea = p.branches[0];
+  EXPECT_LT(std::hypot(seg.tree.trachea_top[0] - trachea.from[0], seg.tree.trachea_top[1] - trachea.from[1]),
+            trachea.lumen_radius_mm);
+  // The true trachea's voxels from 20 mm below the top to 20 mm above the carina: nearly all segmented.
+  const Grid& g = p.ct.grid();
+  int64_t lumen = 0, found = 0;
+  for (int64_t v = 0; v < g.voxel_count(); ++v) {
+    if (p.airway_lumen.value(v) == 0) continue;
+    const double z = g.index_to_world({0, 0, static_cast<double>(v / (g.size[0] * g.size[1]))})[2];
+    if (z > 99.5 || z < trachea.to[2] + 20) continue;
+    ++lumen, found += seg.lumen[static_cast<std::size_t>(v)] != 0;
+  }
+  ASSERT_GT(lumen, 10000);
+  EXPECT_GT(static_cast<double>(found), 0.9 * static_cast<double>(lumen));
+}
+
 }  // namespace
 }  // namespace ve
