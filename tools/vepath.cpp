@@ -44,9 +44,10 @@ void report_route(const ve::Route& r, const std::string& target_name, double sco
   const std::string objects = r.near_needle.empty() ? "no object within " + mm_text(ve::kNeedleClearanceMm) + " of the needle"
                                                     : "within " + mm_text(ve::kNeedleClearanceMm) + " of the needle: " + names;
   std::fprintf(stderr,
-               "vepath: route to %s: %.1f mm through %zu branches to generation %d, narrowest lumen %.1f mm%s; the "
+               "vepath: route to %s: %.1f mm through %zu branch%s to generation %d, narrowest lumen %.1f mm%s; the "
                "needle %.1f mm from the wall to the lesion; %s\n",
-               target_name.c_str(), r.length_mm, r.branches.size(), deepest, r.narrowest_lumen_mm, scope.c_str(),
+               target_name.c_str(), r.length_mm, r.branches.size(), r.branches.size() == 1 ? "" : "es", deepest,
+               r.narrowest_lumen_mm, scope.c_str(),
                r.needle_reach_mm, objects.c_str());
   if (path.empty()) return;
   const json j = {{"coordinates", "world LPS mm"},

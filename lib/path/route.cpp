@@ -251,7 +251,13 @@ void needle_neighbours(const Grid& g, const RouteTarget& target, Route& r) {
 // The needle along the last view: from the route's end out of the lumen, then on to the lesion's surface.
 void place_needle(const Grid& g, const std::vector<uint8_t>& lumen, const Lesion& lesion, const RouteTarget& target,
                   Route& r) {
-  r.view_direction = unit(sub(r.lesion, r.end));
+  // A lesion (or its centroid) in the lumen itself: the needle looks on along the route's last step.
+  const Vec3 towards = sub(r.lesion, r.end);
+  const std::size_t n = r.keyframes.size();
+  r.view_direction = norm(towards) > 1e-6 * min_spacing(g) ? unit(towards)
+                     : n >= 2 && norm(sub(r.keyframes[n - 1], r.keyframes[n - 2])) > 0
+                         ? unit(sub(r.keyframes[n - 1], r.keyframes[n - 2]))
+                         : Vec3{0, 0, -1};
   const double step = kRayMarchStepVoxels * min_spacing(g);
   auto along = [&](const Vec3& from, double t) { return add(from, scale(r.view_direction, t)); };
   auto in_lumen = [&](int64_t v) { return lumen[static_cast<std::size_t>(v)] != 0; };

@@ -143,6 +143,18 @@ TEST(Route, APointTargetIsItsOwnEntry) {
   EXPECT_TRUE(r.near_needle.empty());
 }
 
+// A point in the lumen itself: the route ends there, the needle has nothing to cross, and nothing is undefined.
+TEST(Route, APointInsideTheAirwayGivesAZeroReach) {
+  const Scene& s = scene();
+  RouteTarget t;
+  t.point = {kTubeX, kTubeY, 50};
+  const Route r = plan_route(s.lumen, s.grid, t, {}, "scene");
+  EXPECT_LT(norm(sub(r.end, t.point)), 1e-9);
+  EXPECT_NEAR(norm(r.view_direction), 1.0, 1e-12);
+  EXPECT_TRUE(std::isfinite(r.needle_reach_mm));
+  EXPECT_LT(r.needle_reach_mm, 5.0);
+}
+
 TEST(Route, TheLastFramesTurnToTheLesion) {
   std::vector<CameraFrame> frames(20);
   for (std::size_t i = 0; i < frames.size(); ++i) {
