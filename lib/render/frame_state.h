@@ -120,6 +120,9 @@ struct alignas(64) Scratch {
   int64_t local_rays = 0, ray_packets = 0, macro_cells = 0, pixels_hit = 0;
   // Pixels of the current tile not yet terminated; only this thread touches it.
   int32_t tile_open = 0;
+  // In a sample pass of adaptive anti-aliasing, the tile's marked pixels (Renderer::Impl::pass_pixels), else null.
+  const int32_t* pass_pixels = nullptr;
+  int32_t pass_pixel_count = 0;
   // The tile's pixels not yet terminated (plane 0), and per surface s those where s is not yet composited (plane
   // 1 + s), one bit each, row by row (open_words words a row, open_plane words a plane). A pixel needs surface s
   // where both bits are set: a macro-cell whose projection needs none of its surfaces anywhere is skipped before
@@ -183,6 +186,10 @@ struct Renderer::Impl {
   // (after the frame's centre pass).
   const std::vector<uint8_t>* pass_mask = nullptr;
   bool sample_pass = false;
+  // The marked pixels of pass_mask (linear indices), tile by tile in the sample passes' tile order: pixels of tile t
+  // are pass_pixels[pass_tile_start[t] .. pass_tile_start[t + 1]). Each sample pass clears, casts and composes only
+  // these, so that its cost follows the pixels it casts, not the frame's.
+  std::vector<int32_t> pass_pixels, pass_tile_start;
 
   Impl(const Volume& s, const Volume* l, const Octree& o, const RenderOptions& opt)
       : scan(s), labels(l), octree(o), options(opt) {}
@@ -196,9 +203,10 @@ struct Renderer::Impl {
   template <class T, class L>
   void render_tiles(FrameImages& out);
   // A tile's buffers are cleared and its colours composed by the thread that renders it, not in a serial pass.
-  void clear_tile(const PixelRect& rect, FrameImages& out);
-  bool any_in_mask(const PixelRect& rect) const;  // a pixel of the rectangle is in pass_mask
-  int64_t finish_tile(const PixelRect& rect, FrameImages& out);
+  void clear_tile(const PixelRect& rect, FrameImages& out, const detail::Scratch& sc);
+  // Lists pass_mask's pixels by tile of `tile_size` (pass_pixels) and finishes every other pixel for the passes.
+  void list_pass_pixels(int tile_size);
+  int64_t finish_tile(const PixelRect& rect, FrameImages& out, const detail::Scratch& sc);
   // The wall's opening across the frame: the openness blurred over a few pixels, so that the wall opens with a soft
   // edge around what lies behind it, then each wall pixel's colour between its closed and open composite.
   void resolve_wall_opening(FrameImages& out);

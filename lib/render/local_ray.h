@@ -26,6 +26,14 @@ inline void Engine<T, L>::tile_rays(const PixelRect& rect, Scratch& sc) const {
   sc.rays.resize(static_cast<std::size_t>(w * (rect.y1 - rect.y0)));
   sc.column_offsets.resize(static_cast<std::size_t>(w));
   for (int x = rect.x0; x < rect.x1; ++x) sc.column_offsets[static_cast<std::size_t>(x - rect.x0)] = F.cam.offset_r(x + F.shift_x);
+  if (sc.pass_pixels) {  // a sample pass of adaptive anti-aliasing casts only its marked pixels
+    for (int32_t k = 0; k < sc.pass_pixel_count; ++k) {
+      const int x = sc.pass_pixels[k] % F.width, y = sc.pass_pixels[k] / F.width;
+      sc.rays[static_cast<std::size_t>((y - rect.y0) * w + x - rect.x0)] =
+          ray_at_offsets<float>(sc.column_offsets[static_cast<std::size_t>(x - rect.x0)], F.cam.offset_u(y + F.shift_y));
+    }
+    return;
+  }
   for (int y = rect.y0; y < rect.y1; ++y) {
     const double b = F.cam.offset_u(y + F.shift_y);
     Ray<float>* row = &sc.rays[static_cast<std::size_t>((y - rect.y0) * w)];

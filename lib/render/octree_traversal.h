@@ -14,18 +14,16 @@ template <class T, class L>
 inline void Engine<T, L>::cell_tile(const PixelRect& rect, Scratch& sc, int32_t& open) {
   tile_rays(rect, sc);
   reset_open(rect, static_cast<int>(R.surfaces.size()), sc);
-  if (R.pass_mask) {
-    // A sample pass of adaptive anti-aliasing: the pixels that need no samples are finished before it starts, so
-    // occlusion culling leaves every macro-cell that covers none of the others.
-    for (int y = rect.y0; y < rect.y1; ++y)
-      for (int x = rect.x0; x < rect.x1; ++x) {
-        const std::size_t px = static_cast<std::size_t>(y * F.width + x);
-        if ((*R.pass_mask)[px]) continue;
-        R.pixels[px].terminated = 1;
-        close_pixel(sc, x, y, 0);
-        --open;
-      }
-    if (open == 0) return;
+  if (sc.pass_pixels) {
+    // A sample pass of adaptive anti-aliasing: only the marked pixels are open (the others were finished before the
+    // passes, list_pass_pixels), so occlusion culling leaves every macro-cell that covers none of them.
+    std::fill_n(sc.open_bits.begin(), sc.open_plane, uint64_t{0});
+    for (int32_t k = 0; k < sc.pass_pixel_count; ++k) {
+      const int32_t px = sc.pass_pixels[k];
+      const int lx = px % F.width - rect.x0, ly = px / F.width - rect.y0;
+      sc.open_bits[static_cast<std::size_t>(ly * sc.open_words + lx / 64)] |= uint64_t{1} << (lx % 64);
+    }
+    open = sc.pass_pixel_count;
   }
   Plane planes[5];
   tile_planes(rect, planes);

@@ -44,10 +44,23 @@ constexpr double kWallOpeningSoftEdge = 0.005;
 // drawn in full. A target hit within this distance (mm) behind the frame's opaque hit is the hit itself.
 constexpr float kTargetXrayOpacity = 0.45f;
 constexpr float kTargetDepthTolerance = 0.05f;
-// The tile size of adaptive anti-aliasing's sample passes (pixels).
-constexpr int kAdaptiveSampleTile = 32;
+// The tile size of adaptive anti-aliasing's sample passes (pixels). Their cost is the macro-cells each tile projects
+// for its few marked pixels, and a macro-cell is projected once a tile it overlaps: on the demo path (callgrind, frames
+// 8-11, one thread) tiles of 16, 32, 64, 128 and 256 pixels cost 2.72, 2.46, 2.39, 2.36 and 2.35 times one ray a pixel
+// before the passes' per-pixel work followed the marked pixels; 128 still makes 16 tiles of 512x512 for 2 threads.
+constexpr int kAdaptiveSampleTile = 128;
 
-void Renderer::Impl::clear_tile(const PixelRect& rect, FrameImages& out) {
+void Renderer::Impl::clear_tile(const PixelRect& rect, FrameImages& out, const Scratch& sc) {
+  if (sc.pass_pixels) {  // a sample pass: only its marked pixels are cast and read
+    for (int32_t k = 0; k < sc.pass_pixel_count; ++k) {
+      const auto i = static_cast<std::size_t>(sc.pass_pixels[k]);
+      pixels[i] = PixelState{};
+      out.depth[i] = out.behind_wall[i] = std::numeric_limits<float>::infinity();
+      out.ids[i] = FrameImages::kNoObject;
+      out.rays[i] = 0;
+    }
+    return;
+  }
   const int w = rect.x1 - rect.x0;
   for (int y = rect.y0; y < rect.y1; ++y) {
     const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(frame.width) + static_cast<std::size_t>(rect.x0);
@@ -60,30 +73,60 @@ void Renderer::Impl::clear_tile(const PixelRect& rect, FrameImages& out) {
   }
 }
 
-bool Renderer::Impl::any_in_mask(const PixelRect& rect) const {
-  for (int y = rect.y0; y < rect.y1; ++y) {
-    const auto row = pass_mask->begin() + static_cast<std::ptrdiff_t>(y) * frame.width;
-    if (std::find(row + rect.x0, row + rect.x1, uint8_t{1}) != row + rect.x1) return true;
-  }
-  return false;
+void Renderer::Impl::list_pass_pixels(int tile_size) {
+  const int w = frame.width, h = frame.height;
+  const int tx = (w + tile_size - 1) / tile_size, ty = (h + tile_size - 1) / tile_size;
+  pass_tile_start.assign(static_cast<std::size_t>(tx * ty) + 1, 0);
+  const std::vector<uint8_t>& mask = *pass_mask;
+  auto tile_of = [&](int x, int y) { return static_cast<std::size_t>((y / tile_size) * tx + x / tile_size); };
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      if (mask[static_cast<std::size_t>(y * w + x)]) ++pass_tile_start[tile_of(x, y) + 1];
+  for (std::size_t t = 1; t < pass_tile_start.size(); ++t) pass_tile_start[t] += pass_tile_start[t - 1];
+  pass_pixels.resize(static_cast<std::size_t>(pass_tile_start.back()));
+  std::vector<int32_t> next(pass_tile_start.begin(), pass_tile_start.end() - 1);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const std::size_t i = static_cast<std::size_t>(y * w + x);
+      if (mask[i]) {
+        pass_pixels[static_cast<std::size_t>(next[tile_of(x, y)]++)] = static_cast<int32_t>(i);
+      } else {
+        pixels[i].terminated = 1;  // finished for every sample pass: the passes clear only the marked pixels
+      }
+    }
 }
 
+namespace {
+// A pixel's colour over the background: the three channels at once, each as clamp(rgb + (1 - alpha) background) *
+// 255 + 0.5, truncated.
+void compose_pixel(const PixelState& p, const Float4& background, uint8_t* rgb_out) {
+  const Float4 zero{0.f, 0.f, 0.f, 0.f}, one{1.f, 1.f, 1.f, 1.f};
+  const Float4 rgb{p.rgb[0], p.rgb[1], p.rgb[2], 0.f};
+  Float4 v = rgb + (1 - p.alpha) * background;
+  v = v < zero ? zero : v;
+  v = v > one ? one : v;
+  v = v * 255.f + 0.5f;
+  for (int c = 0; c < 3; ++c) rgb_out[c] = static_cast<uint8_t>(v[c]);
+}
+}  // namespace
+
 // Composes the tile's colours over the background; returns its pixels with a hit.
-int64_t Renderer::Impl::finish_tile(const PixelRect& rect, FrameImages& out) {
+int64_t Renderer::Impl::finish_tile(const PixelRect& rect, FrameImages& out, const Scratch& sc) {
   const auto& bg = scene.background;
-  const Float4 background{bg[0], bg[1], bg[2], 0.f}, zero{0.f, 0.f, 0.f, 0.f}, one{1.f, 1.f, 1.f, 1.f};
+  const Float4 background{bg[0], bg[1], bg[2], 0.f};
   int64_t hit = 0;
+  if (sc.pass_pixels) {
+    for (int32_t k = 0; k < sc.pass_pixel_count; ++k) {
+      const auto i = static_cast<std::size_t>(sc.pass_pixels[k]);
+      compose_pixel(pixels[i], background, &out.rgb[3 * i]);
+      hit += out.ids[i] != FrameImages::kNoObject;
+    }
+    return hit;
+  }
   for (int y = rect.y0; y < rect.y1; ++y)
     for (int x = rect.x0; x < rect.x1; ++x) {
       const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(frame.width) + static_cast<std::size_t>(x);
-      const PixelState& p = pixels[i];
-      // The three channels at once, each as clamp(rgb + (1 - alpha) background) * 255 + 0.5, truncated.
-      const Float4 rgb{p.rgb[0], p.rgb[1], p.rgb[2], 0.f};
-      Float4 v = rgb + (1 - p.alpha) * background;
-      v = v < zero ? zero : v;
-      v = v > one ? one : v;
-      v = v * 255.f + 0.5f;
-      for (int c = 0; c < 3; ++c) out.rgb[3 * i + static_cast<std::size_t>(c)] = static_cast<uint8_t>(v[c]);
+      compose_pixel(pixels[i], background, &out.rgb[3 * i]);
       if (out.ids[i] != FrameImages::kNoObject) ++hit;
     }
   return hit;
@@ -101,15 +144,20 @@ void Renderer::Impl::resolve_wall_opening(FrameImages& out) {
     blur_openness(w, h);
   }
   const auto& bg = scene.background;
-  for (std::size_t i = 0; i < np; ++i) {
+  auto open_pixel = [&](std::size_t i) {
     const PixelState& p = pixels[i];
-    if (!p.crossed_wall || (pass_mask && !(*pass_mask)[i])) continue;
+    if (!p.crossed_wall) return;
     const float o = std::clamp(openness[i], 0.f, 1.f);
     for (int c = 0; c < 3; ++c) {
       const float open = p.rgb[c] + (1 - p.alpha) * bg[static_cast<std::size_t>(c)];
       const float v = std::clamp(p.closed_rgb[c] * (1 - o) + open * o, 0.f, 1.f);
       out.rgb[3 * i + static_cast<std::size_t>(c)] = static_cast<uint8_t>(v * 255.f + 0.5f);
     }
+  };
+  if (pass_mask) {
+    for (const int32_t i : pass_pixels) open_pixel(static_cast<std::size_t>(i));
+  } else {
+    for (std::size_t i = 0; i < np; ++i) open_pixel(i);
   }
 }
 
@@ -303,18 +351,24 @@ void Renderer::Impl::render_tiles(FrameImages& out) {
       if (t >= ntiles) break;
       const PixelRect rect{(t % tx) * ts, (t / tx) * ts, std::min(frame.width, (t % tx + 1) * ts),
                            std::min(frame.height, (t / tx + 1) * ts)};
-      // A sample pass of adaptive anti-aliasing has nothing to do in a tile none of whose pixels needs samples.
-      if (pass_mask && !any_in_mask(rect)) continue;
+      if (pass_mask) {
+        // A sample pass of adaptive anti-aliasing has nothing to do in a tile none of whose pixels needs samples.
+        const int32_t first = pass_tile_start[static_cast<std::size_t>(t)], end = pass_tile_start[static_cast<std::size_t>(t) + 1];
+        if (first == end) continue;
+        sc.pass_pixels = pass_pixels.data() + first;
+        sc.pass_pixel_count = end - first;
+      }
       auto& open = sc.tile_open;
       open = (rect.x1 - rect.x0) * (rect.y1 - rect.y0);
-      clear_tile(rect, out);
+      clear_tile(rect, out, sc);
       switch (options.method) {
         case Method::Cell: eng.cell_tile(rect, sc, open); break;
         case Method::Conventional: eng.template conventional_tile<float>(rect, sc); break;
         case Method::Reference: eng.template conventional_tile<double>(rect, sc); break;
       }
-      sc.pixels_hit += finish_tile(rect, out);
+      sc.pixels_hit += finish_tile(rect, out, sc);
     }
+    sc.pass_pixels = nullptr;
   };
   if (threads <= 1) {
     work(0);
@@ -365,7 +419,10 @@ void Renderer::Impl::render_samples(const CameraFrame& camera, FrameImages& out,
   // Small tiles for the sample passes of adaptive anti-aliasing: the pixels that need samples lie along edges, and a
   // tile holding none of them costs nothing.
   const int tile_size = options.tile_size;
-  if (options.adaptive) options.tile_size = kAdaptiveSampleTile;
+  if (options.adaptive) {
+    options.tile_size = kAdaptiveSampleTile;
+    list_pass_pixels(kAdaptiveSampleTile);
+  }
   sample_pass = true;
   sample_sums.assign(values, 0);
   bool centre_sampled = false;
@@ -384,15 +441,26 @@ void Renderer::Impl::render_samples(const CameraFrame& camera, FrameImages& out,
       st.holes_filled += more.holes_filled;
       rgb = sample_images.rgb.data();
     }
-    for (std::size_t i = 0; i < values; ++i) sample_sums[i] = static_cast<uint16_t>(sample_sums[i] + rgb[i]);
+    auto add = [&](std::size_t i) { sample_sums[i] = static_cast<uint16_t>(sample_sums[i] + rgb[i]); };
+    if (options.adaptive) {
+      for (const int32_t px : pass_pixels)
+        for (std::size_t c = 0; c < 3; ++c) add(3 * static_cast<std::size_t>(px) + c);
+    } else {
+      for (std::size_t i = 0; i < values; ++i) add(i);
+    }
   }
   pass_mask = nullptr;
   sample_pass = false;
   options.tile_size = tile_size;
   // The average of the samples' 8-bit colours, rounded: exactly what averaging single-ray frames gives.
   const unsigned n = static_cast<unsigned>(pattern.size());
-  for (std::size_t i = 0; i < values; ++i)
-    if (need.empty() || need[i / 3]) out.rgb[i] = static_cast<uint8_t>((sample_sums[i] + n / 2) / n);
+  auto average = [&](std::size_t i) { out.rgb[i] = static_cast<uint8_t>((sample_sums[i] + n / 2) / n); };
+  if (options.adaptive) {
+    for (const int32_t px : pass_pixels)
+      for (std::size_t c = 0; c < 3; ++c) average(3 * static_cast<std::size_t>(px) + c);
+  } else {
+    for (std::size_t i = 0; i < values; ++i) average(i);
+  }
   st.samples = static_cast<int>(n);
   st.passes = static_cast<int>(n) + (centre_sampled ? 0 : 1);
   st.pixel_rays = static_cast<int64_t>(out.depth.size()) + st.sampled_pixels * (st.passes - 1);
