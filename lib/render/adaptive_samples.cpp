@@ -1,6 +1,7 @@
 #include "render/adaptive_samples.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdlib>
 
@@ -8,47 +9,158 @@ namespace ve {
 
 namespace {
 
-bool depth_step(float a, float b, const AdaptiveSampleLevels& l) {
-  const bool fa = std::isfinite(a), fb = std::isfinite(b);
-  if (fa != fb) return true;
-  if (!fa) return false;
-  return std::abs(a - b) > l.depth_step_share * std::min(a, b) + l.depth_step_mm;
+// The neighbour directions each pair of pixels is looked at along once: right, down, and both diagonals.
+constexpr std::array<std::array<int, 2>, 4> kDirections{{{1, 0}, {0, 1}, {1, 1}, {-1, 1}}};
+
+// Another object, a depth step, or a hit beside a miss. Without a branch for the misses (depth infinite): a hit beside
+// a miss differs by infinity, more than any finite level; two misses differ by NaN, which compares false.
+inline bool differs(uint16_t id_a, uint16_t id_b, float a, float b, const AdaptiveSampleLevels& l) {
+  return (id_a != id_b) | (std::abs(a - b) > l.depth_step_share * std::min(a, b) + l.depth_step_mm);
+}
+
+// Phase 1: bit d of pair[i] says pixel i differs from its neighbour along kDirections[d] (0 where that one lies
+// outside the frame). Row by row, a loop a direction, each of which the compiler vectorizes.
+void pair_differences(const FrameImages& c, const AdaptiveSampleLevels& l, std::vector<uint8_t>& pair) {
+  const int w = c.width, h = c.height;
+  const uint16_t* __restrict ids = c.ids.data();
+  const float* __restrict depth = c.depth.data();
+  uint8_t* __restrict bits = pair.data();
+  for (int y = 0; y < h; ++y) {
+    const std::size_t row = static_cast<std::size_t>(y) * static_cast<std::size_t>(w);
+    const std::size_t below = row + static_cast<std::size_t>(w);
+    const bool last = y + 1 == h;
+    for (int x = 0; x < w; ++x) bits[row + static_cast<std::size_t>(x)] = 0;
+    for (int x = 0; x + 1 < w; ++x) {
+      const std::size_t i = row + static_cast<std::size_t>(x);
+      bits[i] = static_cast<uint8_t>(bits[i] | differs(ids[i], ids[i + 1], depth[i], depth[i + 1], l));
+    }
+    if (last) continue;
+    for (int x = 0; x < w; ++x) {
+      const std::size_t i = row + static_cast<std::size_t>(x), j = below + static_cast<std::size_t>(x);
+      bits[i] = static_cast<uint8_t>(bits[i] | differs(ids[i], ids[j], depth[i], depth[j], l) << 1);
+    }
+    for (int x = 0; x + 1 < w; ++x) {
+      const std::size_t i = row + static_cast<std::size_t>(x), j = below + static_cast<std::size_t>(x) + 1;
+      bits[i] = static_cast<uint8_t>(bits[i] | differs(ids[i], ids[j], depth[i], depth[j], l) << 2);
+    }
+    for (int x = 1; x < w; ++x) {
+      const std::size_t i = row + static_cast<std::size_t>(x), j = below + static_cast<std::size_t>(x) - 1;
+      bits[i] = static_cast<uint8_t>(bits[i] | differs(ids[i], ids[j], depth[i], depth[j], l) << 3);
+    }
+  }
+}
+
+// Phase 2: a pixel needs the samples where it differs from a neighbour (either pixel of a differing pair); it is
+// thin (1 in `thin`) where it differs from both of its neighbours along one direction, a frame edge reflecting the
+// one inside (so that a line along the edge counts).
+void mark_differences(int w, int h, const std::vector<uint8_t>& pair, std::vector<uint8_t>& need,
+                      std::vector<uint8_t>& thin) {
+  const uint8_t* __restrict p = pair.data();
+  uint8_t* __restrict n = need.data();
+  uint8_t* __restrict t = thin.data();
+  const std::size_t sw = static_cast<std::size_t>(w);
+  auto edge_pixel = [&](int x, int y) {
+    const std::size_t i = static_cast<std::size_t>(y) * sw + static_cast<std::size_t>(x);
+    bool any = false, is_thin = false;
+    for (std::size_t d = 0; d < kDirections.size(); ++d) {
+      const int xb = x - kDirections[d][0], yb = y - kDirections[d][1];
+      const int xf = x + kDirections[d][0], yf = y + kDirections[d][1];
+      const bool has_back = xb >= 0 && xb < w && yb >= 0, has_fwd = xf >= 0 && xf < w && yf < h;
+      const bool fwd = has_fwd && ((p[i] >> d) & 1);
+      const bool back = has_back && ((p[static_cast<std::size_t>(yb) * sw + static_cast<std::size_t>(xb)] >> d) & 1);
+      any |= fwd || back;
+      is_thin |= (has_fwd ? fwd : back) && (has_back ? back : fwd);
+    }
+    n[i] = any;
+    t[i] = is_thin;
+  };
+  for (int y = 0; y < h; ++y) {
+    if (y == 0 || y + 1 == h || w < 3) {
+      for (int x = 0; x < w; ++x) edge_pixel(x, y);
+      continue;
+    }
+    edge_pixel(0, y);
+    const std::size_t row = static_cast<std::size_t>(y) * sw;
+    for (std::size_t i = row + 1; i + 1 < row + sw; ++i) {
+      // The pairs this pixel ends (left, above, above-left, above-right), in the bits of those it starts.
+      const unsigned back = (p[i - 1] & 1u) | (p[i - sw] & 2u) | (p[i - sw - 1] & 4u) | (p[i - sw + 1] & 8u);
+      const unsigned fwd = p[i] & 15u;
+      n[i] = (back | fwd) != 0;
+      t[i] = (back & fwd) != 0;
+    }
+    edge_pixel(w - 1, y);
+  }
+}
+
+// Phase 3, the colour: its second difference across the pixel along a row, a column or a diagonal, the largest
+// channel's. Inside the frame a pass over each row's bytes (the compiler vectorizes it); on its edges the pixel
+// beyond is the one inside reflected.
+void mark_colour(const FrameImages& c, int level, std::vector<uint8_t>& need, std::vector<uint8_t>& row_flags) {
+  const int w = c.width, h = c.height;
+  const std::size_t stride = 3 * static_cast<std::size_t>(w);
+  const uint8_t* rgb = c.rgb.data();
+  row_flags.resize(stride);
+  uint8_t* __restrict flags = row_flags.data();
+  for (int y = 1; y + 1 < h; ++y) {
+    const uint8_t* __restrict up = rgb + static_cast<std::size_t>(y - 1) * stride;
+    const uint8_t* __restrict mid = up + stride;
+    const uint8_t* __restrict down = mid + stride;
+    for (std::size_t k = 3; k + 3 < stride; ++k) {
+      const int m2 = 2 * mid[k];
+      const int row = std::abs(mid[k - 3] + mid[k + 3] - m2), column = std::abs(up[k] + down[k] - m2);
+      const int diagonal = std::abs(up[k - 3] + down[k + 3] - m2), anti = std::abs(up[k + 3] + down[k - 3] - m2);
+      flags[k] = std::max(std::max(row, column), std::max(diagonal, anti)) > level;
+    }
+    uint8_t* __restrict n = need.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(w);
+    for (int x = 1; x + 1 < w; ++x) {
+      const std::size_t k = 3 * static_cast<std::size_t>(x);
+      n[x] = static_cast<uint8_t>(n[x] | flags[k] | flags[k + 1] | flags[k + 2]);
+    }
+  }
+  auto reflect = [](int v, int n) { return v < 0 ? -v : v >= n ? 2 * (n - 1) - v : v; };
+  auto edge_pixel = [&](int x, int y) {
+    const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x);
+    if (need[i]) return;
+    for (const auto& o : kDirections) {
+      const std::size_t a = static_cast<std::size_t>(reflect(y - o[1], h)) * static_cast<std::size_t>(w) + static_cast<std::size_t>(reflect(x - o[0], w));
+      const std::size_t b = static_cast<std::size_t>(reflect(y + o[1], h)) * static_cast<std::size_t>(w) + static_cast<std::size_t>(reflect(x + o[0], w));
+      for (std::size_t k = 0; k < 3; ++k) {
+        const int curvature = int(rgb[3 * a + k]) + int(rgb[3 * b + k]) - 2 * int(rgb[3 * i + k]);
+        if (std::abs(curvature) > level) {
+          need[i] = 1;
+          return;
+        }
+      }
+    }
+  };
+  for (int x = 0; x < w; ++x) edge_pixel(x, 0), edge_pixel(x, h - 1);
+  for (int y = 1; y + 1 < h; ++y) edge_pixel(0, y), edge_pixel(w - 1, y);
 }
 
 }  // namespace
 
 std::vector<uint8_t> pixels_needing_samples(const FrameImages& centre, const AdaptiveSampleLevels& levels) {
   const int w = centre.width, h = centre.height;
-  std::vector<uint8_t> need(static_cast<std::size_t>(w) * static_cast<std::size_t>(h), 0);
-  auto at = [w](int x, int y) { return static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x); };
-  // Another object or a depth step between neighbours (right, down, and both diagonals, each pair once) marks both.
-  const int offsets[4][2] = {{1, 0}, {0, 1}, {1, 1}, {-1, 1}};
-  for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x) {
-      const std::size_t i = at(x, y);
-      for (const auto& o : offsets) {
-        const int xx = x + o[0], yy = y + o[1];
-        if (xx < 0 || xx >= w || yy >= h) continue;
-        const std::size_t j = at(xx, yy);
-        if (centre.ids[i] != centre.ids[j] || depth_step(centre.depth[i], centre.depth[j], levels)) need[i] = need[j] = 1;
-      }
-    }
-  // A colour contrast: the colour's second difference across the pixel along a row, a column or a diagonal. Shading
-  // that changes smoothly (a linear ramp across the pixel) averages to the centre's colour over the samples, so only
-  // its curvature, an edge or a line, needs them.
-  for (int y = 1; y + 1 < h; ++y)
-    for (int x = 1; x + 1 < w; ++x) {
-      const std::size_t i = at(x, y);
-      if (need[i]) continue;
-      for (const auto& o : offsets) {
-        const std::size_t a = at(x - o[0], y - o[1]), b = at(x + o[0], y + o[1]);
-        for (int c = 0; c < 3 && !need[i]; ++c) {
-          const auto k = static_cast<std::size_t>(c);
-          const int curvature = int(centre.rgb[3 * a + k]) + int(centre.rgb[3 * b + k]) - 2 * int(centre.rgb[3 * i + k]);
-          if (std::abs(curvature) > levels.colour_levels) need[i] = 1;
-        }
-      }
-    }
+  const std::size_t np = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
+  std::vector<uint8_t> need(np, 0);
+  if (np == 0) return need;
+  // Kept across frames: page faults cost more than the criterion on these machines (../shared/NOTES.md).
+  thread_local std::vector<uint8_t> pair, thin, row_flags;
+  pair.resize(np);
+  thin.resize(np);
+  pair_differences(centre, levels, pair);
+  mark_differences(w, h, pair, need, thin);
+  mark_colour(centre, levels.colour_levels, need, row_flags);
+  // A structure one pixel wide in the centre rays may be thinner still, and reach on, between them, past where they
+  // lose it: its samples are taken within thin_reach pixels of it.
+  const int r = levels.thin_reach;
+  for (std::size_t i = 0; i < np; ++i) {
+    if (!thin[i]) continue;
+    const int x = static_cast<int>(i % static_cast<std::size_t>(w)), y = static_cast<int>(i / static_cast<std::size_t>(w));
+    for (int yy = std::max(0, y - r); yy <= std::min(h - 1, y + r); ++yy)
+      std::fill(need.begin() + static_cast<std::ptrdiff_t>(yy) * w + std::max(0, x - r),
+                need.begin() + static_cast<std::ptrdiff_t>(yy) * w + std::min(w - 1, x + r) + 1, uint8_t{1});
+  }
   return need;
 }
 
