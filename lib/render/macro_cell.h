@@ -69,6 +69,12 @@ inline void Engine<T, L>::macro_cell(const Int3& m, uint32_t mask, const int32_t
       blo[a] = box.lo[a];
       bhi[a] = box.hi[a];
     }
+    // The trimmed box's bounding rectangle first, no pixel under it open: no projection (about 20 000 instructions;
+    // this test a few hundred). Demo path frames 8-11, callgrind: one ray a pixel 0.6 % fewer instructions, adaptive
+    // samples 0.5 %, frames byte-identical.
+    rr = RasterResult::Empty;
+    const CellBox trimmed{{box.lo[0], box.lo[1], box.lo[2]}, {box.hi[0], box.hi[1], box.hi[2]}};
+    if (!open_under_node(trimmed, mask, sc)) return;
     rr = rasterize_box(F.proj, F.eye_index, blo, bhi, rect, 1e-3, sc.rows);
     if (rr == RasterResult::Fallback) {  // the eye in or at the box: the whole tile, as lines with no entry face
       for (int y = rect.y0; y < rect.y1; ++y) {
