@@ -519,13 +519,9 @@ namespace {
 // a pixel; depth, ids and behind-wall stay the centre ray's. Thin vessels (sub-voxel tubes) behind the wall are where
 // the centre ray misses what a sample sees.
 TEST_F(TubeAndSphere, AdaptiveSamplesAreTheFullSamplesWhereMarkedAndTheCentreRayElsewhere) {
-  RenderOptions one, full, adaptive;
-  full.samples = adaptive.samples = 4;
-  adaptive.adaptive = true;
-  FrameStats sa;
-  const auto c = render(v_, nullptr, t_, scene_, camera_, Method::Cell, Intersection::Exact, kSize, nullptr, one);
-  const auto f = render(v_, nullptr, t_, scene_, camera_, Method::Cell, Intersection::Exact, kSize, nullptr, full);
-  const auto a = render(v_, nullptr, t_, scene_, camera_, Method::Cell, Intersection::Exact, kSize, &sa, adaptive);
+  const testing::SampleFrames frames = testing::render_sample_frames(v_, nullptr, t_, scene_, camera_, kSize);
+  const FrameImages &c = frames.one, &f = frames.full, &a = frames.adaptive;
+  const FrameStats& sa = frames.adaptive_stats;
   const std::vector<uint8_t> marked = pixels_needing_samples(c);
   EXPECT_EQ(sa.sampled_pixels, std::count(marked.begin(), marked.end(), uint8_t{1}));
   EXPECT_GT(sa.sampled_pixels, 0);

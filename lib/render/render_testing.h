@@ -58,6 +58,24 @@ inline FrameImages render(const Volume& v, const Volume* labels, const Octree& t
   return img;
 }
 
+// One ray a pixel, the full --samples 4 and --samples adaptive frames of the same scene and camera (the cell method,
+// exact intersections), with the adaptive frame's stats: the reference adaptive anti-aliasing is checked against.
+struct SampleFrames {
+  FrameImages one, full, adaptive;
+  FrameStats adaptive_stats;
+};
+inline SampleFrames render_sample_frames(const Volume& v, const Volume* labels, const Octree& t, const Scene& s,
+                                         const CameraFrame& c, int size) {
+  RenderOptions one, full, adaptive;
+  full.samples = adaptive.samples = 4;
+  adaptive.adaptive = true;
+  SampleFrames r;
+  r.one = render(v, labels, t, s, c, Method::Cell, Intersection::Exact, size, nullptr, one);
+  r.full = render(v, labels, t, s, c, Method::Cell, Intersection::Exact, size, nullptr, full);
+  r.adaptive = render(v, labels, t, s, c, Method::Cell, Intersection::Exact, size, &r.adaptive_stats, adaptive);
+  return r;
+}
+
 inline Scene one_surface(double threshold, uint32_t object = 0, float opacity = 1) {
   Scene s;
   Surface f;
