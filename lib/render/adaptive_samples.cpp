@@ -18,35 +18,41 @@ inline bool differs(uint16_t id_a, uint16_t id_b, float a, float b, const Adapti
   return (id_a != id_b) | (std::abs(a - b) > l.depth_step_share * std::min(a, b) + l.depth_step_mm);
 }
 
-// Phase 1: bit d of pair[i] says pixel i differs from its neighbour along kDirections[d] (0 where that one lies
-// outside the frame). Row by row, a loop a direction, each of which the compiler vectorizes.
-void pair_differences(const FrameImages& c, const AdaptiveSampleLevels& l, std::vector<uint8_t>& pair) {
-  const int w = c.width, h = c.height;
+// The pairs of row `row` along kDirections[d], pixels x0 <= x < x1 with their neighbours: bit d of pair[i] where
+// they differ and their colours differ by more than pair_colour_levels in a channel. Two loops the compiler
+// vectorizes: the colours' differences a byte at a time, then the pixels'.
+void row_pairs(const FrameImages& c, const AdaptiveSampleLevels& l, int row, std::size_t d, int x0, int x1,
+               uint8_t* __restrict pair, uint8_t* __restrict colour_flags) {
+  const std::size_t w = static_cast<std::size_t>(c.width);
+  const std::size_t i0 = static_cast<std::size_t>(row) * w, j0 = static_cast<std::size_t>(row + kDirections[d][1]) * w;
+  const std::ptrdiff_t dx = kDirections[d][0];
+  const uint8_t* __restrict a = c.rgb.data() + 3 * i0;
+  const uint8_t* __restrict b = c.rgb.data() + 3 * j0 + 3 * dx;
+  for (std::size_t k = 3 * static_cast<std::size_t>(x0); k < 3 * static_cast<std::size_t>(x1); ++k)
+    colour_flags[k] = std::abs(int(a[k]) - int(b[k])) > l.pair_colour_levels;
   const uint16_t* __restrict ids = c.ids.data();
   const float* __restrict depth = c.depth.data();
-  uint8_t* __restrict bits = pair.data();
+  for (int x = x0; x < x1; ++x) {
+    const std::size_t i = i0 + static_cast<std::size_t>(x), j = static_cast<std::size_t>(static_cast<std::ptrdiff_t>(j0 + static_cast<std::size_t>(x)) + dx);
+    const std::size_t k = 3 * static_cast<std::size_t>(x);
+    const bool coloured = colour_flags[k] | colour_flags[k + 1] | colour_flags[k + 2];
+    pair[i] = static_cast<uint8_t>(pair[i] | (differs(ids[i], ids[j], depth[i], depth[j], l) & coloured) << d);
+  }
+}
+
+// Phase 1: bit d of pair[i] says pixel i differs from its neighbour along kDirections[d] (0 where that one lies
+// outside the frame, or their colours are within pair_colour_levels).
+void pair_differences(const FrameImages& c, const AdaptiveSampleLevels& l, std::vector<uint8_t>& pair,
+                      std::vector<uint8_t>& colour_flags) {
+  const int w = c.width, h = c.height;
+  std::fill(pair.begin(), pair.end(), uint8_t{0});
+  colour_flags.resize(3 * static_cast<std::size_t>(w));
   for (int y = 0; y < h; ++y) {
-    const std::size_t row = static_cast<std::size_t>(y) * static_cast<std::size_t>(w);
-    const std::size_t below = row + static_cast<std::size_t>(w);
-    const bool last = y + 1 == h;
-    for (int x = 0; x < w; ++x) bits[row + static_cast<std::size_t>(x)] = 0;
-    for (int x = 0; x + 1 < w; ++x) {
-      const std::size_t i = row + static_cast<std::size_t>(x);
-      bits[i] = static_cast<uint8_t>(bits[i] | differs(ids[i], ids[i + 1], depth[i], depth[i + 1], l));
-    }
-    if (last) continue;
-    for (int x = 0; x < w; ++x) {
-      const std::size_t i = row + static_cast<std::size_t>(x), j = below + static_cast<std::size_t>(x);
-      bits[i] = static_cast<uint8_t>(bits[i] | differs(ids[i], ids[j], depth[i], depth[j], l) << 1);
-    }
-    for (int x = 0; x + 1 < w; ++x) {
-      const std::size_t i = row + static_cast<std::size_t>(x), j = below + static_cast<std::size_t>(x) + 1;
-      bits[i] = static_cast<uint8_t>(bits[i] | differs(ids[i], ids[j], depth[i], depth[j], l) << 2);
-    }
-    for (int x = 1; x < w; ++x) {
-      const std::size_t i = row + static_cast<std::size_t>(x), j = below + static_cast<std::size_t>(x) - 1;
-      bits[i] = static_cast<uint8_t>(bits[i] | differs(ids[i], ids[j], depth[i], depth[j], l) << 3);
-    }
+    row_pairs(c, l, y, 0, 0, w - 1, pair.data(), colour_flags.data());
+    if (y + 1 == h) continue;
+    row_pairs(c, l, y, 1, 0, w, pair.data(), colour_flags.data());
+    row_pairs(c, l, y, 2, 0, w - 1, pair.data(), colour_flags.data());
+    row_pairs(c, l, y, 3, 1, w, pair.data(), colour_flags.data());
   }
 }
 
@@ -148,7 +154,7 @@ std::vector<uint8_t> pixels_needing_samples(const FrameImages& centre, const Ada
   thread_local std::vector<uint8_t> pair, thin, row_flags;
   pair.resize(np);
   thin.resize(np);
-  pair_differences(centre, levels, pair);
+  pair_differences(centre, levels, pair, row_flags);
   mark_differences(w, h, pair, need, thin);
   mark_colour(centre, levels.colour_levels, need, row_flags);
   // A structure one pixel wide in the centre rays may be thinner still, and reach on, between them, past where they

@@ -18,7 +18,12 @@ struct AdaptiveSampleLevels {
   // far wall; inside one smooth surface neighbouring depths differ by a small share).
   float depth_step_share = 0.03f;
   float depth_step_mm = 0.25f;
-  // A pixel that differs (another object, a depth step) from both its neighbours along a row, a column or a diagonal
+  // Those two count only where the two pixels' colours differ by more than this (8-bit levels, the largest channel's): the samples
+  // of an edge between two colours this close average within as much of the centre's. On the demo path (24 frames of
+  // 512x512) 4 levels took the pixels sampled from 11.0 to 7.6 %, on the thin-vessel phantom from 12.2 to 2.9 %, with
+  // 99.97 and 99.98 % of the pixels within 2/255 of the full samples and none more than 16/255 off (both as before).
+  int pair_colour_levels = 4;
+  // A pixel that differs (as above) from both its neighbours along a row, a column or a diagonal
   // lies on a structure one pixel wide in the centre rays, which may reach on, thinner, between them: the pixels within
   // this many of it get the samples too. On the demo path 2 pixels took the pixels more than 16/255 off the full
   // samples from 6 to 1 (the last a sliver along the frame's edge, which the edges' reflection then caught), for 1.5 %
@@ -27,9 +32,10 @@ struct AdaptiveSampleLevels {
 };
 
 // 1 for each pixel of `centre` (the centre pass's images) that needs the samples: a neighbour of its 3 x 3 block
-// with another object id, a depth step (or a hit beside a miss), a colour's second difference across it above the
-// level (an edge or a line; a smooth ramp averages to the centre's colour; on the frame's edges the pixel beyond is
-// the one inside reflected), or a thin structure within thin_reach pixels.
+// with another object id or a depth step (or a hit beside a miss) and a colour more than pair_colour_levels off; a
+// colour's second difference across it above the level (an edge or a line; a smooth ramp averages to the centre's
+// colour; on the frame's edges the pixel beyond is the one inside reflected); or a thin structure within thin_reach
+// pixels.
 std::vector<uint8_t> pixels_needing_samples(const FrameImages& centre, const AdaptiveSampleLevels& levels = {});
 
 }  // namespace ve
