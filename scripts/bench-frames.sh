@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Whole-frame benchmark: 512x512 frames along the trachea fly-throughs of chest-cta and lidc-chest, for the paper's
 # three scenes, cell against conventional casting, 1 and 2 threads; median, min and max frame time and local rays per
-# pixel. With --peers, the peers of ../shared/peers/render run in the same session (about 4 minutes) and their
+# pixel; the anti-aliasing's cost, --samples adaptive and 4 beside one ray a pixel, with the adaptive frames' error
+# against the full samples. With --peers, the peers of ../shared/peers/render run in the same session (about 4 minutes) and their
 # frame times for the same endoscopic cameras, and the cost of a threshold change, are printed beside ours.
 #
 #   scripts/bench-frames.sh [--build DIR] [--output DIR] [--frames N] [--peers]
@@ -47,6 +48,28 @@ for data in chest-cta lidc; do
       --camera "$dir/path.json" --size 512x512 --threads 2 --est on --hole-fill on \
       --output "$dir/frames/$scene-est-%04d.png" --stats "$dir/stats-$scene-est.json"
     rows+=("$label=$dir/stats-$scene-est.json")
+  done
+  # Anti-aliasing (issue 40): --samples adaptive and its reference, the full --samples 4, beside one ray a pixel (the
+  # cell/2 rows above), 2 threads; vecompare counts the adaptive frames' pixels more than 2/255 and 16/255 off the
+  # full ones (the thresholds half a level above, as vecompare compares in float; a failing pixel is not also counted
+  # as warning, as in idiff).
+  for scene in background both; do
+    for samples in 4 adaptive; do
+      "$bin/verender" --volume "$ct" --labels "$dir/scene-labels.nrrd" --octree "$dir/scene.veoct" --scene "$dir/$scene.json" \
+        --camera "$dir/path.json" --size 512x512 --threads 2 --samples "$samples" \
+        --output "$dir/frames/$scene-samples-$samples-%04d.png" --stats "$dir/stats-$scene-samples-$samples.json"
+      rows+=("$data/$scene/cell-samples-$samples/2=$dir/stats-$scene-samples-$samples.json")
+    done
+    "$bin/vecompare" "$dir/frames/$scene-samples-adaptive-%04d.png" "$dir/frames/$scene-samples-4-%04d.png" -q --no-ssim \
+      --warn "$(awk 'BEGIN { print 2.5 / 255 }')" --fail "$(awk 'BEGIN { print 16.5 / 255 }')" --failpercent 100 \
+      --json "$dir/adaptive-against-4-$scene.json" || true
+    jq -r -s --arg name "$data/$scene" '(.[0].summary.cpu_ms.median) as $one | (.[1].summary.cpu_ms.median) as $adaptive
+      | (.[2].summary.cpu_ms.median) as $full | ([.[1].frames[].sampled_pixels] | add / length / (512 * 512) * 100) as $sampled
+      | (.[3].frames | map(.fail_pixels) | add) as $fail | (.[3].frames | map(.warn_pixels) | add + $fail) as $warn
+      | (.[3].frames | map(.width * .height) | add) as $pixels | (.[3].frames | map(.max_error) | max * 255 | round) as $worst
+      | "| \($name) | \($one * 100 | round / 100) | \($adaptive * 100 | round / 100) (\($adaptive / $one * 100 | round / 100)) | \($full * 100 | round / 100) (\($full / $one * 100 | round / 100)) | \($sampled * 100 | round / 100) | \(100 - $warn / $pixels * 100 | . * 1000 | round / 1000) | \($fail) | \($worst) |"' \
+      "$dir/stats-$scene-cell-2.json" "$dir/stats-$scene-samples-adaptive.json" "$dir/stats-$scene-samples-4.json" \
+      "$dir/adaptive-against-4-$scene.json" >> "$out/anti-aliasing.txt"
   done
   # The wall-over-objects scene as it was before the composite view's cues (the wall at a constant 0.35), beside
   # both.json's: what view-dependent opacity, depth cueing and the behind-wall tint cost (lib/render/README.md).
@@ -98,9 +121,16 @@ python3 "$here/scripts/summarize_stats.py" "${rows[@]}" > "$out/bench-frames.csv
     echo "| $l | $f | $med | $mn | $mx | $cpu | $rays |"
   done
   echo
+  echo "Anti-aliasing, 2 threads: CPU time a frame (median, ms; in brackets the times one ray a pixel's), the pixels"
+  echo "adaptive samples cast the 4 rays for, and the adaptive frames against the full --samples 4 (vecompare):"
+  echo
+  echo "| data / scene | one ray | adaptive | 4 samples | pixels sampled % | within 2/255 % | pixels > 16/255 | worst /255 |"
+  echo "|---|---|---|---|---|---|---|---|"
+  cat "$out/anti-aliasing.txt"
+  echo
   cat "$out/threshold-change.txt"
 } > "$out/bench-frames.md"
-rm -f "$out/threshold-change.txt"
+rm -f "$out/threshold-change.txt" "$out/anti-aliasing.txt"
 
 if [[ $peers == 1 ]]; then
   # A writable copy; its camera finder looks for the scans in ../../data, which the bundled testdata provides.
