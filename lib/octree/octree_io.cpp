@@ -1,5 +1,6 @@
 // The .veoct file format (lib/octree/README.md, "File format"): magic, version, endianness mark, sizes, a zlib payload
 // and a CRC-32 of everything before it. Every field is validated before use.
+#include <libdeflate.h>
 #include <zlib.h>
 
 #include <bit>
@@ -8,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <memory>
 
 #include "io/atomic_file.h"
 #include "io/gzip.h"
@@ -17,6 +19,12 @@
 namespace ve {
 
 namespace {
+
+// The payload's deflate level (libdeflate's). On the 66 M-voxel stand-in of scripts/bench-scale.sh (an 8.1 MB
+// payload, CPU time, best of 5): zlib's level 6, the format's first, 385 ms and 4.543 MB; libdeflate's 6 98 ms and
+// 4.514 MB, its 1 54 ms and 4.717 MB, its 9 219 ms and 4.469 MB (zlib's 1: 121 ms, 4.750 MB). The same bytes for
+// the same octree on every run and thread count; readers inflate any zlib stream, so older files read as before.
+constexpr int kPayloadLevel = 6;
 
 constexpr char kMagic[8] = {'V', 'E', 'O', 'C', 'T', 'R', 'E', 'E'};
 constexpr uint32_t kVersion = 1;
@@ -116,12 +124,14 @@ std::string Octree::serialize() const {
     }
   }
   const std::string& raw = w.str();
-  uLongf bound = compressBound(static_cast<uLong>(raw.size()));
-  std::string packed(bound, '\0');
-  if (compress2(reinterpret_cast<Bytef*>(packed.data()), &bound, reinterpret_cast<const Bytef*>(raw.data()),
-                static_cast<uLong>(raw.size()), 6) != Z_OK)
-    throw std::runtime_error("octree: compression failed");
-  packed.resize(bound);
+  const std::unique_ptr<libdeflate_compressor, void (*)(libdeflate_compressor*)> deflater(
+      libdeflate_alloc_compressor(kPayloadLevel), libdeflate_free_compressor);
+  if (!deflater) throw std::runtime_error("octree: cannot start compression");
+  std::string packed(libdeflate_zlib_compress_bound(deflater.get(), raw.size()), '\0');
+  const std::size_t packed_size =
+      libdeflate_zlib_compress(deflater.get(), raw.data(), raw.size(), packed.data(), packed.size());
+  if (packed_size == 0) throw std::runtime_error("octree: compression failed");
+  packed.resize(packed_size);
   Writer file;
   file.put_bytes(kMagic, 8);
   file.put(kVersion);
