@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # How the pipeline scales with the scan's size: chest-cta (2.5 M voxels) beside a clinical-size stand-in made from
-# it (scripts/resample_scan.py: 0.5 mm isotropic with 20 HU of noise, 67 M voxels; with --clinical also 512 x 512 x
-# 600, 157 M voxels). Every step runs as its own process under /usr/bin/time: vesegment airway, markers (the 120
+# it (scripts/resample_scan.py, with 20 HU of noise: 0.5 mm isotropic, 66 M voxels; 512 x 512 x 306, 80 M voxels, the
+# size of issue 40's targets; with --clinical also 512 x 512 x 600, 157 M voxels). Every step runs as its own process under /usr/bin/time: vesegment airway, markers (the 120
 # hand-placed aorta markers, moved onto the finer grid), grow, merge, vebuild-octree, vepath, verender (40 frames of
 # 512x512, 2 threads), and the whole of scripts/flythrough.sh (100 frames of 512x512 and the video, 2 threads). The
 # peers in the same run on the same scans: VTK's flying edges (2 threads) and Embree (BVH build and 512x512 frames
@@ -10,14 +10,15 @@
 #   scripts/bench-scale.sh [--clinical] [--no-peers] [--samples N] [--repeats N] [--build DIR] [--work DIR]
 #                          [--results DIR] [--peers DIR]
 #
-# --samples: flythrough.sh's rays a pixel (default 4, its own default; 1 renders about 4 times faster).
+# --samples: flythrough.sh's rays a pixel (default adaptive, its own default; 4 takes about 2.7 times its render
+# time on the demo path).
 # --repeats: runs of each step but flythrough.sh (once), the median kept (default 3): a step of 50 ms on chest-cta is
 # a few ticks of /usr/bin/time, and one run of it can be off by half.
 #
 # Writes RESULTS/bench-scale.md and RESULTS/bench-scale.json (default scripts/results): per scan and step the wall
 # time, CPU time (user + sys), peak memory, time per voxel, and the ratio of time per voxel to chest-cta's; the
 # peers' times; the machine and its load at the start and the end. Scans and outputs go to WORK (default
-# /tmp/ve-bench-scale; the resampled scans are reused when present, about 2.5 GB in all). Needs /usr/bin/python3
+# /tmp/ve-bench-scale; the resampled scans are reused when present, about 3 GB in all). Needs /usr/bin/python3
 # with numpy and nibabel (make deps); for the peers it installs libvtk9-dev and libembree-dev. Exit 1 when a
 # step fails (its log is named).
 set -euo pipefail
@@ -75,6 +76,7 @@ make_scan() {  # name, resample_scan.py size options
   scans+=("$name:$file")
 }
 make_scan chest-0.5mm --spacing-mm 0.5
+make_scan chest-512x512x306 --shape 512,512,306
 (( clinical )) && make_scan chest-512x512x600 --shape 512,512,600
 
 # One step as its own process, run --repeats times (flythrough.sh once): the line of the run with the median wall
@@ -203,7 +205,7 @@ md += ["", "Each step is one process (/usr/bin/time), the run with the median wa
        "ratio to chest-cta's (the target: at most 1.3). verender renders 40 frames of 512x512 with 2 threads; "
        "flythrough.sh is the whole fly-through (its own airway, path, growing and octree, 100 frames of 512x512 with "
        "%s samples a pixel and 2 threads, contact sheet, video). Wall times count the machine's other load; CPU "
-       "times much less so." % env.get("flythrough samples", "4"), "",
+       "times much less so." % env.get("flythrough samples", "adaptive"), "",
        "| scan | voxels | step | wall s | CPU s | peak MiB | wall ns/voxel | ratio | CPU ratio |", "|---|---|---|---|---|---|---|---|---|"]
 fmt = lambda v: "" if v is None else str(v)
 for r in rows:
