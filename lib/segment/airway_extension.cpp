@@ -112,7 +112,14 @@ ExtensionResult extend_branch_ends(const Volume& ct, const Growth& trunk, const 
   for (std::size_t i = 0; i < trunk.voxels.size(); ++i)
     if (trunk.branch[i] >= 0) tree.push_back(trunk.voxels[i]);
   close_rim_around(g, tree, lumen);
-  const int64_t max_voxels = std::max<int64_t>(kMinExtensionVoxels, std::llround(kMaxExtensionShare * static_cast<double>(trunk.kept)));
+  const int64_t tree_cap = std::max<int64_t>(kMinExtensionVoxels, std::llround(kMaxExtensionShare * static_cast<double>(trunk.kept)));
+  const double voxel_mm = std::cbrt(g.spacing[0] * g.spacing[1] * g.spacing[2]);
+  // A growth from an end holds at most its branch's cross-section times kMaxSubtreeReachMm: past that it has left
+  // the airway through a leak whose front never widened enough for the leak test.
+  auto cap_of = [&](const End& e) {
+    const double front = e.history.empty() ? 0.0 : static_cast<double>(e.history.front());
+    return std::clamp<int64_t>(std::llround(front * kMaxSubtreeReachMm / voxel_mm), kMinExtensionVoxels, tree_cap);
+  };
   std::deque<End> ends;
   for (End& e : ends_of(g, trunk, 0, order_of)) ends.push_back(std::move(e));
   visit_scalars(ct, [&](const auto* data) {
@@ -134,7 +141,7 @@ ExtensionResult extend_branch_ends(const Volume& ct, const Growth& trunk, const 
         Growth gr = grow_tree(g, end.front, [&](int64_t v) {
           const uint8_t m = lumen[static_cast<std::size_t>(v)];
           return m == kSeed || (m == kFree && air(static_cast<double>(data[v])));
-        }, o, true, order_of, max_voxels, &end.history);
+        }, o, true, order_of, cap_of(end), &end.history);
         ++result.growths;
         if (gr.leaks > 0 || gr.exploded) break;
         best = std::move(gr);

@@ -22,8 +22,12 @@ inline constexpr double kExtensionStepHounsfield = 50;
 // window), so a threshold above it adds only partial-volumed wall, and the growth at it is the global sweep's.
 // Measured on the windowed chest phantom (level 150, width 450): half the wall's voxels of every generation past the
 // trachea lie at the window's floor, so no threshold separates a bronchus from the lung there.
-// A growth continued from one end holds at most this share of the tree grown so far (and at least
-// kMinExtensionVoxels): a leak the fronts did not catch.
+// A growth continued from one end holds at most its branch's median cross-section times this length (and at least
+// kMinExtensionVoxels, at most kMaxExtensionShare of the tree grown so far): beyond, it has left the airway through
+// a leak whose fronts never widened enough for the leak test (on chest-cta resampled to 0.5 mm, 153 such growths
+// each ran to the whole tree's size and took 5 of the 6.6 s). 300 mm: the paths from a segmental bronchus to its
+// smallest bronchi, about 60 mm, times the cross-section's growth over their generations (1.26 a generation).
+inline constexpr double kMaxSubtreeReachMm = 300;
 inline constexpr double kMaxExtensionShare = 1.0;
 inline constexpr int64_t kMinExtensionVoxels = 2000;
 
