@@ -17,6 +17,7 @@
 #include "segment/airway_extension.h"
 #include "segment/airway_waves.h"
 #include "segment/trachea_finder.h"
+#include "segment/window_inversion.h"
 
 namespace ve {
 
@@ -255,6 +256,19 @@ AirwaySegmentation segment_airway(const Volume& ct, const AirwayOptions& options
   // otherwise display-windowed, air at its lowest value.
   out.hounsfield_offset = lo <= -500 ? 0.0 : stored_hounsfield_offset(ct, lo, hi);
   out.hounsfield = lo <= -500 || out.hounsfield_offset != 0;
+  if (!out.hounsfield)
+    if (std::optional<WindowInversion> w = window_as_hounsfield(ct, lo, hi)) {
+      AirwaySegmentation r = segment_airway(w->hounsfield, options, file);
+      r.window_air_value = w->air_value;
+      r.window_tissue_value = w->tissue_value;
+      char line[256];
+      std::snprintf(line, sizeof line,
+                    "display-windowed, its air above the window's floor (a lung window): read as Hounsfield units "
+                    "through its air at %.1f (-1000 HU) and its body tissue at %.1f (0 HU); thresholds are in those units",
+                    w->air_value, w->tissue_value);
+      r.warnings.insert(r.warnings.begin(), line);
+      return r;
+    }
   const double hu = out.hounsfield_offset;
   const AirTest detect{out.hounsfield ? -900.0 + hu : lo + 0.01 * (hi - lo), out.hounsfield};
   const AirTest lung_air{out.hounsfield ? kLungHounsfield + hu : detect.threshold, out.hounsfield};

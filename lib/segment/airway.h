@@ -61,6 +61,9 @@ struct AirwaySegmentation {
   // Stored value = Hounsfield units + this: 1024 for a scan written without its rescale (air near 0, soft tissue
   // near 1024, bone above 1500; stored_hounsfield_offset), else 0.
   double hounsfield_offset = 0;
+  // A display-windowed scan whose air lies above the window's floor is read as Hounsfield units through these two
+  // of its values (window_inversion.h); both 0 otherwise.
+  double window_air_value = 0, window_tissue_value = 0;
   bool leak_stopped = false;  // a branch was stopped by the leak control, or the sweep by an explosion
   int64_t voxels = 0;
   double volume_ml = 0;

@@ -150,6 +150,27 @@ TEST(AirwayBranches, MatchThePhantomsTree) {
   }
 }
 
+// A lung window (W1500 L-600), the window airways are read in, is read back as Hounsfield units
+// (window_inversion.h) and reaches the same bounds.
+TEST(AirwayDepthLungWindow, ReachesTheBounds) {
+  ChestPhantomOptions po;
+  po.storage = ChestPhantomOptions::Storage::DisplayWindowed;
+  po.window_level = -600;
+  po.window_width = 1500;
+  po.threads = 2;
+  const ChestPhantom p = make_chest_phantom(po);
+  AirwayOptions o;
+  o.threads = 2;
+  const AirwaySegmentation seg = segment_airway(p.ct, o, "lung-windowed phantom");
+  EXPECT_NE(seg.window_air_value, seg.window_tissue_value);
+  const TreeScore s = score(seg.lumen, p);
+  std::printf("lung window: length %.1f %% branches %.1f %% leak %.2f %%\n", 100 * s.length_share, 100 * s.branch_share,
+              100 * s.leak_share);
+  EXPECT_GE(s.length_share, 0.85);
+  EXPECT_GE(s.branch_share, 0.70);
+  EXPECT_LE(s.leak_share, 0.02);
+}
+
 // On a display-windowed scan the fat round the trachea is as dark as its air, and the ring of fat outside its wall
 // is as round and as wide as a trachea: before the candidates had to hold their own centre (trachea_finder.h), the
 // windowed phantom's airway was that ring, with none of the trachea's lumen in it. Its tree beyond the trachea is out

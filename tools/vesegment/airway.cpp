@@ -72,6 +72,9 @@ void run_airway(const AirwayArgs& a) {
           {"coordinates", "world LPS mm"},
           {"hounsfield", r.hounsfield},
           {"hounsfield_offset", r.hounsfield_offset},
+          {"window_inverted", r.window_air_value != r.window_tissue_value
+                                  ? json{{"air_value", r.window_air_value}, {"tissue_value", r.window_tissue_value}}
+                                  : json(nullptr)},
           {"value_range", {ct.value_range().first, ct.value_range().second}},
           {"threshold", r.threshold},
           {"air_rule", r.hounsfield ? "value < threshold" : "value <= threshold (display-windowed scan)"},
