@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cmath>
+#include <vector>
 
 #include "core/volume.h"
 
@@ -16,5 +17,11 @@ inline Vec3 cross(const Vec3& a, const Vec3& b) {
   return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
 }
 inline Vec3 unit(const Vec3& a) { return scale(a, 1.0 / norm(a)); }
+// The length of a polyline through `p`.
+inline double polyline_length(const std::vector<Vec3>& p) {
+  double l = 0;
+  for (std::size_t i = 1; i < p.size(); ++i) l += norm(sub(p[i], p[i - 1]));
+  return l;
+}
 
 }  // namespace ve::vec3

@@ -43,6 +43,11 @@ struct Grid {
   Mat3 index_to_world_linear() const;  // direction * diag(spacing)
   Mat3 world_to_index_linear() const;  // its inverse
   Vec3 index_to_world(const Vec3& ijk) const;
+  // The world position of the centre of voxel `linear` (its linear index).
+  Vec3 linear_to_world(int64_t linear) const {
+    return index_to_world({static_cast<double>(linear % size[0]), static_cast<double>((linear / size[0]) % size[1]),
+                           static_cast<double>(linear / (size[0] * size[1]))});
+  }
   Vec3 world_to_index(const Vec3& xyz) const;
   Vec3 index_direction_to_world(const Vec3& d) const;
   Vec3 world_direction_to_index(const Vec3& d) const;

@@ -123,11 +123,6 @@ std::optional<int64_t> voxel_at(const Grid& g, const Vec3& world) {
   return nearest_voxel(g, q);
 }
 
-Vec3 voxel_world(const Grid& g, int64_t v) {
-  const int64_t nx = g.size[0], ny = g.size[1];
-  return g.index_to_world({static_cast<double>(v % nx), static_cast<double>((v / nx) % ny), static_cast<double>(v / (nx * ny))});
-}
-
 // The lesion: the target object's voxels and centroid, or the point alone.
 struct Lesion {
   Vec3 centre{};
@@ -144,7 +139,7 @@ Lesion lesion_of(const Grid& g, const RouteTarget& target, const std::string& fi
   for (int64_t v = 0; v < g.voxel_count(); ++v)
     if (target.labels->value(v) == static_cast<double>(target.target_label)) {
       out.mask[static_cast<std::size_t>(v)] = 1;
-      sum = add(sum, voxel_world(g, v));
+      sum = add(sum, g.linear_to_world(v));
       ++n;
     }
   if (n == 0) throw InputError(file, "the target object (label " + std::to_string(target.target_label) + ") has no voxel");
@@ -164,8 +159,13 @@ int64_t nearest_airway_voxel(const Grid& g, const AirwayBranches& tree, const Le
   double best_d = std::numeric_limits<double>::infinity();
   for (int64_t v = 0; v < g.voxel_count(); ++v) {
     if (tree.label[static_cast<std::size_t>(v)] == 0) continue;
-    const double d = to_lesion.empty() ? dot(sub(voxel_world(g, v), lesion.centre), sub(voxel_world(g, v), lesion.centre))
-                                       : static_cast<double>(to_lesion[static_cast<std::size_t>(v)]);
+    double d;
+    if (to_lesion.empty()) {
+      const Vec3 w = sub(g.linear_to_world(v), lesion.centre);
+      d = dot(w, w);
+    } else {
+      d = static_cast<double>(to_lesion[static_cast<std::size_t>(v)]);
+    }
     if (d < best_d) best_d = d, best = v;
   }
   if (best < 0) throw InputError(file, "the airway is empty");
@@ -211,10 +211,10 @@ void needle_neighbours(const Grid& g, const RouteTarget& target, Route& r) {
         const int64_t v = g.linear_index(i, j, k);
         const auto l = static_cast<uint32_t>(labels.value(v));
         if (l == 0 || l == target.target_label) continue;
-        const Vec3 c = voxel_world(g, v);
+        const Vec3 c = g.linear_to_world(v);
         for_each_neighbour_6(g.size, v, [&](int64_t w) {
           if (static_cast<uint32_t>(labels.value(w)) == l) return;
-          const Vec3 m = scale(add(c, voxel_world(g, w)), 0.5);
+          const Vec3 m = scale(add(c, g.linear_to_world(w)), 0.5);
           Vec3 s;
           const double d = distance_to_segment(m, a, b, &s);
           Best& e = best[l];
@@ -279,12 +279,6 @@ void place_needle(const Grid& g, const std::vector<uint8_t>& lumen, const Lesion
   r.needle_reach_mm = norm(sub(r.lesion_entry, r.exit_point));
 }
 
-double path_length(const std::vector<Vec3>& p) {
-  double l = 0;
-  for (std::size_t i = 1; i < p.size(); ++i) l += norm(sub(p[i], p[i - 1]));
-  return l;
-}
-
 }  // namespace
 
 Route plan_route(const std::vector<uint8_t>& lumen, const Grid& g, const RouteTarget& target, const RouteOptions& options,
@@ -297,7 +291,7 @@ Route plan_route(const std::vector<uint8_t>& lumen, const Grid& g, const RouteTa
   Route r;
   r.lesion = lesion.centre;
   const int64_t nearest = nearest_airway_voxel(g, tree, lesion, file);
-  r.nearest_airway_point = voxel_world(g, nearest);
+  r.nearest_airway_point = g.linear_to_world(nearest);
   CenterlineOptions co;
   co.smooth_mm = options.smooth_mm;
   const Vec3 top = g.world_to_index(landmarks.trachea_top);
@@ -321,7 +315,7 @@ Route plan_route(const std::vector<uint8_t>& lumen, const Grid& g, const RouteTa
       }
   }
   r.keyframes = line.keyframes;
-  r.length_mm = path_length(r.keyframes);
+  r.length_mm = vec3::polyline_length(r.keyframes);
   r.narrowest_lumen_mm = lumen_diameter(g, line.voxel_wall_mm[narrowest]);
   r.narrowest_at = line.voxel_path[narrowest];
   for (const Vec3& p : line.voxel_path) {

@@ -25,11 +25,6 @@ namespace {
 
 using namespace airway_internal;
 
-Vec3 world_of(const Grid& g, int64_t v) {
-  const int64_t nx = g.size[0], ny = g.size[1];
-  return g.index_to_world({static_cast<double>(v % nx), static_cast<double>((v / nx) % ny), static_cast<double>(v / (nx * ny))});
-}
-
 // The landmarks from a grown tree whose seed is the trachea's top (wave 0): the first split of significant pieces
 // is the carina, its two largest children the main bronchi (left: the one further to the patient's left, +x in LPS).
 template <class InLumen>
@@ -41,9 +36,9 @@ AirwayTree landmarks(const Grid& g, const Growth& gr, InLumen&& lumen_of) {
   auto front_point = [&](const Branch& br, std::size_t wave) {
     const Vec3& c = br.centroids[wave];
     const int64_t ci = g.linear_index(std::llround(c[0]), std::llround(c[1]), std::llround(c[2]));
-    return lumen_of(ci) ? g.index_to_world(c) : world_of(g, br.representatives[wave]);
+    return lumen_of(ci) ? g.index_to_world(c) : g.linear_to_world(br.representatives[wave]);
   };
-  t.trachea_top = root.representatives.empty() ? world_of(g, gr.voxels.front()) : front_point(root, 0);
+  t.trachea_top = root.representatives.empty() ? g.linear_to_world(gr.voxels.front()) : front_point(root, 0);
   // Follow the trachea down through minor side pieces to its first real split.
   int b = 0;
   while (true) {
@@ -65,7 +60,7 @@ AirwayTree landmarks(const Grid& g, const Growth& gr, InLumen&& lumen_of) {
         const Branch& child = gr.branches[static_cast<std::size_t>(kids[static_cast<std::size_t>(k)])];
         std::vector<double> along;
         for (int64_t v : child.representatives) {
-          const Vec3 w = world_of(g, v);
+          const Vec3 w = g.linear_to_world(v);
           along.push_back(std::hypot(w[0] - split[0], w[1] - split[1], w[2] - split[2]));
         }
         const double reach = std::min(20.0, 0.5 * *std::max_element(along.begin(), along.end()));
@@ -96,7 +91,7 @@ AirwayTree landmarks(const Grid& g, const Growth& gr, InLumen&& lumen_of) {
   }
   for (const Branch& br : gr.branches)
     if (br.children.empty() && !br.leaked && !br.representatives.empty() && br.sizes.size() >= 3)
-      t.branch_ends.push_back(world_of(g, br.representatives.back()));
+      t.branch_ends.push_back(g.linear_to_world(br.representatives.back()));
   return t;
 }
 

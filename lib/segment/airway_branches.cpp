@@ -28,20 +28,9 @@ struct Node {
   int merged_into = -1;  // another node now holds this one's voxels
 };
 
-Vec3 voxel_world(const Grid& g, int64_t v) {
-  const int64_t nx = g.size[0], ny = g.size[1];
-  return g.index_to_world({static_cast<double>(v % nx), static_cast<double>((v / nx) % ny), static_cast<double>(v / (nx * ny))});
-}
-
-double path_length(const std::vector<Vec3>& p) {
-  double l = 0;
-  for (std::size_t i = 1; i < p.size(); ++i) l += norm(sub(p[i], p[i - 1]));
-  return l;
-}
-
 // The length of a node's centre line, from its parent's last centre (where it leaves the parent) on.
 double length_of(const std::vector<Node>& nodes, const Node& n) {
-  double l = path_length(n.centres);
+  double l = vec3::polyline_length(n.centres);
   if (n.parent >= 0 && !nodes[static_cast<std::size_t>(n.parent)].centres.empty() && !n.centres.empty())
     l += norm(sub(n.centres.front(), nodes[static_cast<std::size_t>(n.parent)].centres.back()));
   return l;
@@ -144,12 +133,12 @@ AirwayBranches airway_branches(const std::vector<uint8_t>& lumen, const Grid& g,
       if (!p.centres.empty()) br.centre_line.push_back(p.centres.back());
     }
     br.centre_line.insert(br.centre_line.end(), n.centres.begin(), n.centres.end());
-    br.length_mm = path_length(br.centre_line);
+    br.length_mm = vec3::polyline_length(br.centre_line);
     br.voxels = n.voxels;
     br.mean_diameter_mm = mean_diameter(g, n.voxels, br.length_mm);
     for (auto r = n.representatives.rbegin(); r != n.representatives.rend(); ++r)
       if (*r >= 0) {
-        br.end = voxel_world(g, *r);
+        br.end = g.linear_to_world(*r);
         break;
       }
     out.branches.push_back(std::move(br));
@@ -179,7 +168,7 @@ TreeImage generation_image(const AirwayBranches& branches, const Grid& g) {
   Vec3 lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
   for (int64_t v = 0; v < g.voxel_count(); ++v) {
     if (branches.label[static_cast<std::size_t>(v)] == 0) continue;
-    const Vec3 w = voxel_world(g, v);
+    const Vec3 w = g.linear_to_world(v);
     for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], w[k]), hi[k] = std::max(hi[k], w[k]);
   }
   TreeImage out;
@@ -198,7 +187,7 @@ TreeImage generation_image(const AirwayBranches& branches, const Grid& g) {
     const int32_t l = branches.label[static_cast<std::size_t>(v)];
     if (l == 0) continue;
     // Each voxel covers its own footprint, so that thick slices leave no gaps between them.
-    const Vec3 w = voxel_world(g, v);
+    const Vec3 w = g.linear_to_world(v);
     const int c0 = static_cast<int>(std::lround((w[0] - half[0] - lo[0] + margin) / pixel));
     const int c1 = static_cast<int>(std::lround((w[0] + half[0] - lo[0] + margin) / pixel));
     const int r0 = static_cast<int>(std::lround((hi[2] + margin - w[2] - half[2]) / pixel));
